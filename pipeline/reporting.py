@@ -207,6 +207,10 @@ def _fem_section(run: Run, out: Path, view_size) -> Section:
                    f"and self-weight; fields in {vtu} for ParaView.")
 
 
+#: Short names of the accuracy quantities in the summary table.
+_SHORT = {"max_displacement": "displacement", "max_von_mises": "stress"}
+
+
 def _accuracy_section(run: Run, out: Path, view_size) -> Section | None:
     """Speed against error of the mesh sequence behind an accuracy-targeted analysis."""
     s = run.outputs["fem"].summary
@@ -237,19 +241,24 @@ def _accuracy_section(run: Run, out: Path, view_size) -> Section | None:
                   extrapolated=est["extrapolated"])
     figs.append(Figure("fig_sequence.png", "Largest displacement and von Mises stress against the "
                        "representative mesh size; dashed: Richardson extrapolation"))
-    header = ("mesh", "h [m]", "DOFs", "max displacement [mm]", "max von Mises [MPa]", "time [s]")
+    header = ("mesh", "h [m]", "DOFs", "max displacement [mm]", "max von Mises [MPa]", "rim elements [mm]",
+              "time [s]")
     rows = tuple((str(r["level"]), fmt(r["h_m"]), fmt(r["dofs"]), fmt(r["max_displacement_m"] * 1e3),
-                  fmt(r["max_von_mises_pa"] / 1e6), fmt(r["total_s"])) for r in seq)
+                  fmt(r["max_von_mises_pa"] / 1e6), fmt(r["rim_h_m"] * 1e3), fmt(r["total_s"])) for r in seq)
     q = est["quantities"]
-    est_rows = tuple((name.replace("_", " "), fmt(v["observed_order"]), fmt(v["theoretical_order"]),
+    est_rows = tuple((name.replace("_", " "), str(len(v["values"])), fmt(v["safety_factor"]),
+                      fmt(v["observed_order"]), fmt(v["theoretical_order"]),
                       fmt(v["extrapolated"]), f"{fmt(100 * v['gci'])} %", v["behaviour"])
                      for name, v in q.items())
     tables = (("mesh sequence", header, rows),
-              ("error estimate (grid convergence index, safety factor 1.25)",
-               ("quantity", "observed order", "theoretical order", "extrapolated (SI)", "GCI", "behaviour"),
+              ("error estimate (grid convergence index of the finest mesh)",
+               ("quantity", "meshes", "safety factor", "observed order", "theoretical order",
+                "extrapolated (SI)", "GCI", "behaviour"),
                est_rows))
     excl = est.get("excluded", {})
-    text = (f"The model was chosen for the scene's tolerance {fmt(est['tol'])}: {chosen['reason']}. "
+    tols = est["tols"]
+    text = (f"The model was chosen for the scene's tolerances ({fmt(tols['max_displacement'])} on the "
+            f"largest displacement, {fmt(tols['max_von_mises'])} on the largest stress): {chosen['reason']}. "
             f"A geometric sequence of meshes (ratio {fmt(chosen['ratio'])}, {chosen['refinement']} "
             "refinement where the stress and its error are) gives the observed order, the Richardson "
             "extrapolation and the grid convergence index (Roache; Celik et al. 2008) of each quantity. "
@@ -331,11 +340,13 @@ def _fem_checks(run: Run) -> list[Check]:
     ]
     if "error_estimate" in s:
         est, chosen = s["error_estimate"], s["chosen"]
-        gci = [v["gci"] for v in est["quantities"].values()]
-        worst = max(gci) if gci else float("nan")
-        out.append(Check("discretisation error estimate (GCI)", f"{fmt(100 * worst)} %",
-                         f"<= {fmt(100 * est['tol'])} %", bool(est["tol_met"]),
-                         f"{chosen['model']}, {fmt(chosen['dofs'])} DOFs"))
+        tols = est["tols"]
+        q = est["quantities"]
+        out.append(Check(
+            "discretisation error estimate (GCI)",
+            ", ".join(f"{_SHORT[k]} {fmt(100 * v['gci'])} %" for k, v in q.items()),
+            ", ".join(f"{_SHORT[k]} <= {fmt(100 * tols[k])} %" for k in q),
+            bool(est["tol_met"]), f"{chosen['model']}, {fmt(chosen['dofs'])} DOFs"))
     return out
 
 

@@ -69,6 +69,8 @@ class AnalysisSection:
                            "sub-model with its bolt holes, driven by the global shell result)")
     tol: float = _f(0.0, "target relative discretisation error of the largest displacement and "
                     "stress, estimated from a mesh sequence (0: one analysis at mesh_size)", lo=0.0, hi=0.5)
+    stress_tol: float = _f(0.0, "with tol: a separate target for the largest von Mises stress "
+                           "(0: the same as tol)", lo=0.0, hi=0.5)
 
 
 @dataclass(frozen=True)
@@ -191,6 +193,9 @@ def scene_from_dict(data: dict, *, source: str | None = None) -> Scene:
     scene = Scene(name=name, description=desc, source=source, **sections)
     if scene.grid.n % 3:
         raise InputError(f"{origin}: grid.n must be a multiple of 3, got {scene.grid.n}")
+    if scene.analysis.stress_tol > 0 and scene.analysis.tol == 0:
+        raise InputError(f"{origin}: analysis.stress_tol = {scene.analysis.stress_tol} needs analysis.tol > 0 "
+                         "(an accuracy-targeted analysis); set analysis.tol or remove stress_tol")
     return scene
 
 

@@ -112,6 +112,7 @@ def _fem(p: dict, inputs: dict):
     structure, supports, loads = fem_problem(p, inputs["grid"], inputs["planarize"].mesh)
     if p["tol"] > 0:  # accuracy-targeted: hexfem picks the model, order and mesh
         return analyze(structure, supports, loads, model=p["model"], tol=p["tol"],
+                       stress_tol=p["stress_tol"] or None,
                        span_limit_ratio=p["span_limit_ratio"])
     model = "shell" if p["model"] == "auto" else p["model"]
     return analyze(structure, supports, loads, model=model, mesh_size=p["mesh_size"],

@@ -23,6 +23,8 @@ import pytest
 from hexfem.errors import ConvergenceError, ConvergenceWarning, InputError
 from hexfem.fem import Loads, Structure, parse_support
 from hexfem.fem.accuracy import (
+    rim_resolved,
+    sequence_estimates,
     choose_model,
     grid_convergence,
     quantities,
@@ -315,12 +317,13 @@ def test_targeted_failure_modes_and_input_errors():
     sup = [parse_support(mesh, "boundary:clamped")]
     load = Loads(self_weight=False, pressure=1000.0)
     # (tol below the shell's model error (t/a)^2 = 1e-4 would pick the solid: ask for the shell)
-    with pytest.raises(ConvergenceError, match="tol=1e-06 not reached"):
+    with pytest.raises(ConvergenceError, match=r"not reached: .*max_displacement .* \(tol 1e-06\)"):
         targeted_analysis(st, sup, load, tol=1e-6, model="shell", max_dofs=3000, on_fail="raise")
     with pytest.warns(ConvergenceWarning, match="not reached"):
         ta = targeted_analysis(st, sup, load, tol=1e-6, model="shell", max_dofs=3000, refine="uniform")
     assert not ta.tol_met and ta.notes
     for kw, word in (({"tol": 0.0}, "tol"), ({"tol": 1.5}, "tol"), ({"tol": "x"}, "tol"),
+                     ({"tol": 0.01, "stress_tol": 0.0}, "stress_tol"), ({"tol": 0.01, "stress_tol": "x"}, "stress_tol"),
                      ({"tol": 0.01, "ratio": 1.1}, "ratio"), ({"tol": 0.01, "refine": "magic"}, "refine"),
                      ({"tol": 0.01, "model": "solid", "refine": "adaptive"}, "adaptive"),
                      ({"tol": 0.01, "quantities_wanted": ("mass",)}, "quantities"),
@@ -329,6 +332,26 @@ def test_targeted_failure_modes_and_input_errors():
             targeted_analysis(st, sup, load, **kw)
     with pytest.raises(InputError, match="no supports"):
         targeted_analysis(st, [], load, tol=0.01)
+
+
+def test_stress_tol_is_a_separate_target():
+    # The clamped plate's displacement meets a 5 % target on uniform meshes, while a
+    # stress target of 1e-6 cannot be met within 40k DOFs: the failure names the stress and
+    # its own tolerance, and the estimate records both tolerances.
+    mesh = square()
+    st = Structure.panels(mesh, thickness=0.01, material=MAT)
+    sup = [parse_support(mesh, "boundary:clamped")]
+    load = Loads(self_weight=False, pressure=1000.0)
+    with pytest.warns(ConvergenceWarning, match=r"max_von_mises \S+ \(tol 1e-06\)"):
+        ta = targeted_analysis(st, sup, load, tol=0.05, stress_tol=1e-6, model="shell", refine="uniform",
+                               max_dofs=40_000)
+    assert len(ta.rows) >= 3
+    assert not ta.tol_met
+    assert ta.estimates["max_displacement"].gci <= 0.05 and ta.estimates["max_von_mises"].gci > 1e-6
+    assert ta.error_estimate()["tols"] == {"max_displacement": 0.05, "max_von_mises": 1e-6}
+    # the default: the stress shares the displacement's tolerance
+    both = targeted_analysis(st, sup, load, tol=0.05, model="shell")
+    assert both.tol_met and both.tols == {"max_displacement": 0.05, "max_von_mises": 0.05}
 
 
 def test_point_supports_make_the_displacement_diverge_clearly():
@@ -378,8 +401,10 @@ def test_cli_tol_writes_the_estimate(tmp_path, capsys):
     assert d["chosen"]["model"] == "shell" and d["chosen"]["mesh_size_m"] == d["mesh_size_m"]
     assert len(d["sequence"]) >= 3 and d["sequence"][-1]["dofs"] == d["dofs"]
     assert d["options"]["tol"] == 0.05
+    assert e["tols"] == {"max_displacement": 0.05, "max_von_mises": 0.05}
     capsys.readouterr()
     for argv, word in ((["--model", "auto"], "--tol"), (["--tol", "1.5"], "below 1"),
+                       (["--stress-tol", "0.1"], "--stress-tol"), (["--tol", "0.05", "--stress-tol", "2"], "--stress-tol"),
                        (["--tol", "0.01", "--model", "solid", "--order", "1"], "order 2"),
                        (["--tol", "-1"], "--tol")):
         try:
@@ -695,6 +720,18 @@ def test_rim_stress_converges_once_the_coarsest_mesh_resolves_the_rim():
     fine = grid_convergence(h[1:], v[1:], theoretical_order=2.0)
     assert coarse.gci > 0.1
     assert fine.behaviour == "monotone" and fine.gci < 0.02
+    # a targeted sequence estimates the stress from the rim-resolved meshes only (rim_h <= R:
+    # the three finest here), the displacement from every mesh
+    rows = [{"level": k, "h_m": hk, "rim_h_m": x["rim_h"], "max_displacement_m": 1.0 + hk**2,
+             "max_von_mises_pa": x["max_von_mises"]} for k, (hk, x) in enumerate(zip(h, q))]
+    assert [r["level"] for r in rim_resolved(rows, s)] == [1, 2, 3]
+    est = sequence_estimates(rows, {"max_displacement": 2.0, "max_von_mises": 2.0}, s)
+    assert est["max_von_mises"].values == pytest.approx(v[1:])
+    assert est["max_von_mises"].gci == pytest.approx(fine.gci, rel=1e-12)
+    assert len(est["max_displacement"].values) == 4
+    # no mesh resolves the rims yet: no stress estimate (a single mesh, infinite GCI)
+    none = sequence_estimates(rows[:1], {"max_displacement": 2.0, "max_von_mises": 2.0}, s)
+    assert none["max_von_mises"].behaviour == "single" and none["max_von_mises"].gci == float("inf")
     assert abs(v[3] / v[2] - 1) < 0.2 * abs(v[2] / v[1] - 1)
 
 

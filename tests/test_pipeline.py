@@ -122,6 +122,8 @@ def test_run_stages_in_memory():
         ('name = "x"\n[colour]\n', "unknown section or key 'colour'"),
         ('[grid]\nn = 9\n', "name must be"),
         ('name = "x"\n[grid\n', "not valid TOML"),
+        ('name = "x"\n[analysis]\nstress_tol = 0.1\n', "analysis.stress_tol = 0.1 needs analysis.tol > 0"),
+        ('name = "x"\n[analysis]\ntol = 0.02\nstress_tol = 0.9\n', "analysis.stress_tol must be <= 0.5"),
     ],
 )
 def test_bad_scene_clear_error(tmp_path, text, fragment):

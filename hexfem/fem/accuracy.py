@@ -71,6 +71,8 @@ __all__ = [
     "targeted_analysis",
     "representative_size",
     "condition_estimate",
+    "rim_resolved",
+    "sequence_estimates",
 ]
 
 log = logging.getLogger("hexfem")
@@ -81,6 +83,9 @@ SAFETY = 1.25
 SAFETY_TWO = 3.0
 #: The quantities that matter, with the unit suffix of their JSON keys.
 QUANTITIES = {"max_displacement": "m", "max_von_mises": "pa"}
+#: Rims of excluded discs count in ``rim_h`` where their stress is within this share of the
+#: largest stress outside the discs (the rims on which the largest stress may lie).
+RIM_HOT = 0.3
 #: Theoretical orders (h^p) of the quantities per element.
 THEORETICAL_ORDER = {
     ("shell", 1): {"max_displacement": 2.0, "max_von_mises": 2.0},
@@ -497,8 +502,9 @@ def quantities(result: FemResult, singular: SingularSet) -> dict:
         stress outside the excluded discs, and on their rims: interpolated linearly where
         element edges cross them), 'max_von_mises_all' (Pa, every node) and
         'max_von_mises_at' (m, where the largest stress outside the discs is) and 'rim_h'
-        (m, the largest size of the elements crossing a disc's rim, 0 without discs: the rim
-        is resolved when it is at most the radius).
+        (m, the largest size of the elements crossing a disc's rim whose stress is within
+        ``RIM_HOT`` of the largest, 0 if none: the rims are resolved when it is at most the
+        radius).
     """
     from .adapt import _corner_cells, stress_indicator, von_mises_nodal
 
@@ -516,10 +522,6 @@ def quantities(result: FemResult, singular: SingularSet) -> dict:
     best, at = float(vm[i]), pts[i]
     rim_h = 0.0
     if len(singular.points) and R > 0:
-        dc = d[_corner_cells(result)]
-        crossing = (dc.min(axis=1) < R) & (dc.max(axis=1) >= R)
-        if np.any(crossing):
-            rim_h = float(stress_indicator(result)[2][crossing].max())
         # the largest stress often lies on a disc's rim: sample the nodal field where element
         # edges cross the rim, so that the value does not hang on how near a node happens to be
         c = _corner_cells(result)
@@ -537,6 +539,12 @@ def quantities(result: FemResult, singular: SingularSet) -> dict:
             if v[j] > best:
                 best = float(v[j])
                 at = pts[e[j, 0]] + w[j] * (pts[e[j, 1]] - pts[e[j, 0]])
+        # the rims that matter: crossed by elements whose stress reaches within RIM_HOT of the
+        # largest (rims in low-stress regions, e.g. a clamped plate's corners, need no resolving)
+        dc = d[c]
+        crossing = (dc.min(axis=1) < R) & (dc.max(axis=1) >= R) & (vm[c].max(axis=1) >= (1.0 - RIM_HOT) * best)
+        if np.any(crossing):
+            rim_h = float(stress_indicator(result)[2][crossing].max())
     return {
         "max_displacement": result.max_displacement,
         "max_von_mises": best,
@@ -630,13 +638,18 @@ class TargetedAnalysis:
         model, order, element, mesh_size_m, refinement, size field, reason.
     singular : SingularSet
     tol : float
+        The displacement's tolerance (the ``tol`` asked for).
     tol_met : bool
+        Every wanted quantity's estimate is within its tolerance.
     notes : tuple of str
     time_s : float
     pilot : dict
         The pilot solve's row (adaptive refinement only).
     size_field : SizeField or None
         The graded field at scale 1 (the sequence's level k uses ``size_field.scaled(r^-k)``).
+    tols : dict
+        Tolerance of every quantity ('max_displacement': ``tol``, 'max_von_mises':
+        ``stress_tol``, which defaults to ``tol``).
     """
 
     result: FemResult
@@ -650,6 +663,7 @@ class TargetedAnalysis:
     time_s: float = 0.0
     pilot: dict = field(default_factory=dict)
     size_field: object = None
+    tols: dict = field(default_factory=dict)
 
     def refined(self, levels: int = 1):
         """The size field (or uniform size) of the mesh ``levels`` finer than the finest.
@@ -668,6 +682,7 @@ class TargetedAnalysis:
         est = self.estimates
         out = {
             "tol": self.tol,
+            "tols": {k: float(v) for k, v in self.tols.items()},
             "tol_met": self.tol_met,
             "method": "grid convergence index (Roache; Celik et al. 2008) of the finest mesh: "
                       "observed order and Richardson extrapolation from the last three meshes "
@@ -742,12 +757,54 @@ def _row(level, scale, h, res, structure, q, t_total):
     }
 
 
+def rim_resolved(rows, singular: SingularSet) -> list:
+    """The rows whose elements across the rims of the excluded discs are at most the radius.
+
+    Only on those is the stress outside the discs sampled from the field outside them (see
+    the module notes); every row counts when nothing is excluded.
+    """
+    R = singular.radius
+    if not (len(singular.points) and R > 0):
+        return list(rows)
+    return [r for r in rows if r["rim_h_m"] <= R * (1.0 + 1e-9)]
+
+
+def sequence_estimates(rows, theoretical: dict, singular: SingularSet) -> dict:
+    """Grid convergence of every quantity; the stress from the rim-resolved meshes only.
+
+    Meshes whose rim elements are larger than the radius sample the rim from nodal values
+    inside the disc, which grow without bound: measured on the pavilion, a sequence whose
+    coarsest mesh had rim elements of 1.8 R gave GCI 2.55 % (observed order 2.1) on a value
+    6 % above the limit of finer sequences; its two rim-resolved meshes give 6 % (two-mesh
+    GCI, safety factor 3).
+    """
+    out = {}
+    for name, unit in QUANTITIES.items():
+        use = list(rows)
+        if name == "max_von_mises":
+            use = rim_resolved(rows, singular) or use[-1:]  # none resolved: no estimate yet
+        out[name] = grid_convergence([r["h_m"] for r in use], [r[f"{name}_{unit}"] for r in use],
+                                     quantity=name, theoretical_order=theoretical[name])
+    return out
+
+
+def _relative_tol(name: str, value) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}={value!r} is not a number; give a relative error such as 0.01") from None
+    if not (np.isfinite(value) and 0 < value < 1):
+        raise InputError(f"{name}={value!r} is not allowed; give a relative error between 0 and 1 (e.g. 0.01)")
+    return value
+
+
 def targeted_analysis(
     structure: Structure,
     supports,
     loads: Loads,
     *,
     tol: float,
+    stress_tol: float | None = None,
     model: str = "auto",
     order: int | None = None,
     refine: str = "auto",
@@ -767,8 +824,13 @@ def targeted_analysis(
     structure, supports, loads
         The problem (see :mod:`hexfem.fem.problem`).
     tol : float
-        Relative error wanted on the largest displacement and the largest von Mises stress
-        (outside the discs around singular points), e.g. 0.01.
+        Relative error wanted on the largest displacement and (unless ``stress_tol`` is
+        given) the largest von Mises stress outside the discs around singular points, e.g. 0.01.
+    stress_tol : float, optional
+        Relative error wanted on that stress when it differs from the displacement's: where
+        the largest stress is governed by a singular point nearby (it lies on a rim, see the
+        module notes) it converges more slowly than the displacement, and engineering checks
+        usually accept a looser target for it than for the deflection.
     model : {'auto', 'shell', 'solid'}
         'auto' picks with :func:`choose_model`.
     refine : {'auto', 'adaptive', 'uniform'}
@@ -798,12 +860,9 @@ def targeted_analysis(
     TargetedAnalysis
     """
     t_start = time.perf_counter()
-    try:
-        tol = float(tol)
-    except (TypeError, ValueError):
-        raise InputError(f"tol={tol!r} is not a number; give a relative error such as 0.01") from None
-    if not (np.isfinite(tol) and 0 < tol < 1):
-        raise InputError(f"tol={tol!r} is not allowed; give a relative error between 0 and 1 (e.g. 0.01)")
+    tol = _relative_tol("tol", tol)
+    stress_tol = tol if stress_tol is None else _relative_tol("stress_tol", stress_tol)
+    tols = {"max_displacement": tol, "max_von_mises": stress_tol}
     if refine not in ("auto", "adaptive", "uniform"):
         raise InputError(f"refine={refine!r} is not allowed; use 'auto', 'adaptive' or 'uniform'")
     if on_fail not in ("warn", "raise"):
@@ -818,7 +877,7 @@ def targeted_analysis(
     supports = [supports] if isinstance(supports, Support) else list(supports)
     if not supports:
         raise InputError("no supports given; a structure needs supports (e.g. 'corners:pinned')")
-    choice = choose_model(structure, tol=tol, model=model, order=order)
+    choice = choose_model(structure, tol=min(tols[q] for q in wanted), model=model, order=order)
     h0 = default_start_size(structure) if mesh_size is None else float(mesh_size)
     if not (np.isfinite(h0) and h0 > 0):
         raise InputError(f"mesh_size={mesh_size!r} must be a positive length in m")
@@ -858,7 +917,7 @@ def targeted_analysis(
         q = quantities(res, singular)
         pilot = _row(-1, None, h0, res, structure, q, time.perf_counter() - t0)
         field_ref = refinement_field(
-            res, tol=tol, stress=q["max_von_mises"], singular_points=singular.points,
+            res, tol=stress_tol, stress=q["max_von_mises"], singular_points=singular.points,
             radius=singular.radius, h_max=h0, ahead=ratio**2,
         )
         log.info("accuracy: pilot h = %.4g m, %d DOFs; size field %s", h0, res.dofs, field_ref.summary())
@@ -875,18 +934,13 @@ def targeted_analysis(
         q = quantities(res, singular)
         rows.append(_row(level, s, h, res, structure, q, time.perf_counter() - t0))
         results.append(res)
-        hs = [r["h_m"] for r in rows]
-        estimates = {
-            name: grid_convergence(hs, [r[f"{name}_{unit}"] for r in rows], quantity=name,
-                                   theoretical_order=th[name])
-            for name, unit in QUANTITIES.items()
-        }
+        estimates = sequence_estimates(rows, th, singular)
         log.info(
             "accuracy: level %d h = %.4g m, %d DOFs: max |u| %.5g m (GCI %.2g), max VM %.5g Pa (GCI %.2g)",
             level, h, res.dofs, q["max_displacement"], estimates["max_displacement"].gci,
             q["max_von_mises"], estimates["max_von_mises"].gci,
         )
-        if len(rows) >= 3 and all(estimates[n].gci <= tol for n in wanted):
+        if len(rows) >= 3 and all(estimates[n].gci <= tols[n] for n in wanted):
             tol_met = True
             break
         if len(rows) >= max_levels:
@@ -912,18 +966,19 @@ def targeted_analysis(
                 f"{e.theoretical_order:g}: a singular point controls the convergence; the estimate "
                 "assumes the observed order persists on finer meshes"
             )
-    used = rows[-3:]
-    if singular.radius > 0 and len(singular.points) and used[0]["rim_h_m"] > singular.radius:
+    left_out = [r["level"] for r in rows if r not in rim_resolved(rows, singular)]
+    if left_out:
         notes.append(
-            f"max_von_mises: the coarsest mesh of the estimate has elements of {used[0]['rim_h_m']:.3g} m "
-            f"across the rims of the excluded discs (radius {singular.radius:.3g} m): the rim, where the "
-            "largest stress outside the discs usually lies, is not resolved there and its value is "
-            "sampled from the singular field inside; refine the singular points further (a smaller "
-            "mesh_size) or give a larger singular_radius"
+            f"max_von_mises: {'meshes' if len(left_out) > 1 else 'mesh'} {', '.join(map(str, left_out))} left "
+            f"out of the stress estimate: {'their' if len(left_out) > 1 else 'its'} elements across the rims "
+            f"of the excluded discs (radius "
+            f"{singular.radius:.3g} m) are larger than the radius, so the rim, where the largest stress "
+            "outside the discs usually lies, is sampled from the singular field inside; refine the "
+            "singular points further (a smaller mesh_size) or give a larger singular_radius"
         )
     if not tol_met:
-        worst = {n: estimates[n].gci for n in wanted}
-        msg = (f"tol={tol:g} not reached: estimated errors {', '.join(f'{k} {v:.3g}' for k, v in worst.items())} "
+        worst = ", ".join(f"{n} {estimates[n].gci:.3g} (tol {tols[n]:g})" for n in wanted)
+        msg = (f"tolerance not reached: estimated errors {worst} "
                f"after {len(rows)} meshes ({stop_reason}); raise max_dofs, loosen tol or support along "
                "clamped lines instead of points")
         notes.append(msg)
@@ -942,6 +997,6 @@ def targeted_analysis(
         chosen["size_field"] = field_ref.scaled(ratio**-(len(rows) - 1)).summary()
     elapsed = time.perf_counter() - t_start
     return TargetedAnalysis(
-        result=result, estimates=estimates, rows=rows, chosen=chosen, singular=singular, tol=tol,
+        result=result, estimates=estimates, rows=rows, chosen=chosen, singular=singular, tol=tol, tols=tols,
         tol_met=tol_met, notes=tuple(notes), time_s=elapsed, pilot=pilot, size_field=field_ref,
     )

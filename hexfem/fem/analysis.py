@@ -87,6 +87,7 @@ def analyze(
     order: int = 2,
     solver: str = "auto",
     tol: float | None = None,
+    stress_tol: float | None = None,
     refine: str = "auto",
     max_dofs: int = 400_000,
     singular_radius: float | None = None,
@@ -125,6 +126,8 @@ def analyze(
         are refined until the estimated relative discretisation error of the largest
         displacement and the largest von Mises stress is below ``tol``; the summary then
         carries 'error_estimate', 'chosen', 'sequence' and 'pilot'.
+    stress_tol : float, optional
+        With ``tol``: a separate target for the largest von Mises stress (default ``tol``).
     refine, max_dofs, singular_radius
         Passed to :func:`hexfem.fem.accuracy.targeted_analysis` (with ``tol`` only).
 
@@ -155,7 +158,7 @@ def analyze(
         from .accuracy import targeted_analysis
 
         targeted = targeted_analysis(
-            structure, supports, loads, tol=tol, model=model, order=order if model == "solid" else None,
+            structure, supports, loads, tol=tol, stress_tol=stress_tol, model=model, order=order if model == "solid" else None,
             refine=refine, mesh_size=mesh_size, singular_radius=singular_radius, max_dofs=max_dofs,
             solver=solver,
         )

@@ -68,6 +68,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="accuracy target: refine until the estimated relative discretisation error "
                    "of the largest displacement and von Mises stress is below E (e.g. 0.01); "
                    "results.json gets error_estimate, chosen and sequence")
+    p.add_argument("--stress-tol", type=positive_float, metavar="E",
+                   help="with --tol: a separate target for the largest von Mises stress (default "
+                   "the --tol value); stresses governed by a singular point nearby converge more "
+                   "slowly than the displacement")
     p.add_argument("--refine", choices=("auto", "adaptive", "uniform"), default="auto",
                    help="with --tol: local refinement where the stress and its error are "
                    "(adaptive, the shell's default) or uniform meshes")
@@ -149,6 +153,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--model auto needs --tol (an accuracy target to choose the model for)")
     if args.tol is not None and not args.tol < 1:
         raise InputError(f"--tol {args.tol!r} is not allowed; give a relative error below 1 (e.g. 0.01)")
+    if args.stress_tol is not None and (args.tol is None or not args.stress_tol < 1):
+        raise InputError(f"--stress-tol {args.stress_tol!r} is not allowed; give it with --tol, as a "
+                         "relative error below 1 (e.g. 0.05)")
     if args.tol is None:
         h = args.mesh_size if args.mesh_size is not None else float(np.mean(mesh.edge_lengths)) / 4.0
     else:
@@ -163,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
         structure, supports, loads, model=model, mesh_size=h, probes=probes,
         span_limit_ratio=args.span_limit, span=args.span, order=args.order, layers=args.layers,
         solver=args.solver,
-        tol=args.tol, refine=args.refine, max_dofs=args.max_dofs, singular_radius=args.singular_radius,
+        tol=args.tol, stress_tol=args.stress_tol, refine=args.refine, max_dofs=args.max_dofs, singular_radius=args.singular_radius,
     )
     summary = dict(result.summary)
     summary["input"] = str(src)
@@ -171,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
         "thickness_m": args.thickness, "material": material.to_dict(), "supports": specs,
         "loads": args.load or ["self-weight"], "model": model, "mesh_size_m": h,
         "order": args.order, "layers": args.layers, "span_limit_ratio": args.span_limit, "span_m": args.span,
-        "solver": args.solver, "tol": args.tol, "refine": args.refine, "max_dofs": args.max_dofs,
+        "solver": args.solver, "tol": args.tol, "stress_tol": args.stress_tol, "refine": args.refine, "max_dofs": args.max_dofs,
         "singular_radius_m": args.singular_radius,
     }
     summary["versions"] = versions()
@@ -181,8 +188,9 @@ def run(args: argparse.Namespace) -> int:
     s = result.summary
     if "error_estimate" in s:
         e = s["error_estimate"]
-        log.info("accuracy: %s, estimated error: displacement %.2g, von Mises %.2g (tol %g, %s) at h = %.4g m",
-                 s["chosen"]["element"], e["max_displacement_rel"], e["max_von_mises_rel"], e["tol"],
+        log.info("accuracy: %s, estimated error: displacement %.2g (tol %g), von Mises %.2g (tol %g); %s at h = %.4g m",
+                 s["chosen"]["element"], e["max_displacement_rel"], e["tols"]["max_displacement"],
+                 e["max_von_mises_rel"], e["tols"]["max_von_mises"],
                  "met" if e["tol_met"] else "NOT met", s["chosen"]["mesh_size_m"])
     log.info(
         "%s: %d DOFs; max deflection %.3g mm (%s span/%g), utilisation %.3f, equilibrium %.1e -> %s",
