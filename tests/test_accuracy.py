@@ -224,6 +224,40 @@ def test_graded_quad_mesh_follows_the_size_field():
     assert sm.n_elements > uniform.n_elements
 
 
+def test_ball_seeds_hold_their_size_and_scale_self_similarly():
+    # A ball seed keeps its size throughout radius r and grows by the gradation g outside:
+    # h(d) = h0 + g max(0, d - r); scaled(s) multiplies sizes and gradation by s and keeps r
+    # (the ball is a physical region: a disc excluded from the stress and its rim).
+    f = SizeField(np.zeros((1, 3)), [0.01], 0.4, 0.2, radii=[0.05])
+    d = np.array([0.0, 0.02, 0.05, 0.1, 0.2, 1.0])
+    pts = np.stack([d, 0 * d, 0 * d], axis=1)
+    assert f(pts) == pytest.approx(np.minimum(0.2, 0.01 + 0.4 * np.maximum(0.0, d - 0.05)))
+    assert f.scaled(0.5)(pts) == pytest.approx(0.5 * f(pts))
+    assert f.scaled(0.5).radii == pytest.approx([0.05])
+    lb = f.face_bound(np.array([[0.1, 0.0, 0.0]]), np.array([0.03]))
+    assert lb[0] == pytest.approx(0.01 + 0.4 * (0.1 - 0.03 - 0.05))
+    with pytest.raises(InputError, match="radii"):
+        SizeField(np.zeros((1, 3)), [0.01], 0.4, 0.2, radii=[-1.0])
+
+
+def test_edges_refined_at_both_ends_are_graded_towards_both():
+    # Seeds at both ends of the square's bottom edge: one geometric progression cannot refine
+    # towards both ends (it spaced such an edge uniformly at its mean size: 38 mm against the
+    # 5 mm asked at the ends); the edge is split where the size turns and each piece graded
+    # from the size asked at its fine end, so the end segments are the field's size there.
+    mesh = square()
+    f = SizeField(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), [0.005, 0.005], 0.3, 0.1)
+    sm = mesh_parts(mesh, mesh_size=0.1, size_field=f)
+    nodes = sm.nodes
+    x = np.sort(nodes[np.abs(nodes[:, 1]) < 1e-12, 0])
+    seg = np.diff(x)
+    assert x[0] == 0.0 and x[-1] == pytest.approx(1.0)
+    assert seg[0] == pytest.approx(0.005, rel=1e-6) and seg[-1] == pytest.approx(0.005, rel=1e-6)
+    assert seg.max() > 5 * seg[0]  # and coarse in the middle
+    assert len(seg) % 2 == 0  # an even count per piece keeps blossom full-quad possible
+    assert sm.cell_type == "quad"
+
+
 # ---------------------------------------------------------------------- model choice
 def test_model_choice_by_thickness():
     mesh = square()
@@ -276,8 +310,11 @@ def test_targeted_clamped_plate_meets_tol_against_closed_forms(clamped_targeted)
     r = ta.rows
     for k in ("dofs", "mesh_s", "assemble_s", "solve_s", "total_s", "max_displacement_m", "max_von_mises_pa"):
         assert all(k in row for row in r)
-    assert [row["mesh_size_m"] for row in r] == pytest.approx([0.125 * 2.0**-i for i in range(len(r))])
-    assert all(r[i + 1]["dofs"] > 2.5 * r[i]["dofs"] for i in range(len(r) - 1))
+    ratio = ta.chosen["ratio"]
+    assert ratio == pytest.approx(np.sqrt(2.0))
+    assert [row["mesh_size_m"] for row in r] == pytest.approx([0.125 * ratio**-i for i in range(len(r))])
+    # about ratio^2 = 2 times the elements per level (1.5 ... 3: gmsh's meshes differ)
+    assert all(1.5 * r[i]["dofs"] < r[i + 1]["dofs"] < 3 * r[i]["dofs"] for i in range(len(r) - 1))
     # JSON-ready summary with the documented keys
     s = json.loads(json.dumps(ta.summary()))
     e = s["error_estimate"]
@@ -288,14 +325,16 @@ def test_targeted_clamped_plate_meets_tol_against_closed_forms(clamped_targeted)
 
 def test_adaptive_refines_where_the_stress_is(clamped_targeted):
     # The clamped plate's largest stresses are at the middles of the edges: the graded field
-    # puts its seeds near the edges, none near the centre, and asks for smaller elements at
-    # the edge middles than at the centre (where the field has the background size).
+    # puts its fine seeds (below half the background size) near the edges, and asks for
+    # smaller elements at the edge middles than at the centre (where the field has the
+    # background size).
     ta, st, _ = clamped_targeted
     fld = ta.size_field
     assert fld is not None and len(fld.seeds)
     x, y = fld.seeds[:, 0], fld.seeds[:, 1]
     d_edge = np.minimum(np.minimum(x, 1 - x), np.minimum(y, 1 - y))
-    assert np.all(d_edge < 0.3)
+    fine = fld.sizes < 0.5 * fld.h_max
+    assert np.any(fine) and np.all(d_edge[fine] < 0.3)
     mids = np.array([[0.5, 0, 0], [1, 0.5, 0], [0.5, 1, 0], [0, 0.5, 0]])
     assert fld(mids).mean() < 0.95 * fld.h_max
     assert fld([[0.5, 0.5, 0.0]])[0] == fld.h_max
@@ -720,14 +759,15 @@ def test_rim_stress_converges_once_the_coarsest_mesh_resolves_the_rim():
     fine = grid_convergence(h[1:], v[1:], theoretical_order=2.0)
     assert coarse.gci > 0.1
     assert fine.behaviour == "monotone" and fine.gci < 0.02
-    # a targeted sequence estimates the stress from the rim-resolved meshes only (rim_h <= R:
-    # the three finest here), the displacement from every mesh
+    # a targeted sequence estimates the stress from the rim-resolved meshes only (rim_h <= R/2:
+    # the two finest here; two meshes: safety factor 3), the displacement from every mesh
     rows = [{"level": k, "h_m": hk, "rim_h_m": x["rim_h"], "max_displacement_m": 1.0 + hk**2,
              "max_von_mises_pa": x["max_von_mises"]} for k, (hk, x) in enumerate(zip(h, q))]
-    assert [r["level"] for r in rim_resolved(rows, s)] == [1, 2, 3]
+    assert [r["level"] for r in rim_resolved(rows, s)] == [2, 3]
     est = sequence_estimates(rows, {"max_displacement": 2.0, "max_von_mises": 2.0}, s)
-    assert est["max_von_mises"].values == pytest.approx(v[1:])
-    assert est["max_von_mises"].gci == pytest.approx(fine.gci, rel=1e-12)
+    assert est["max_von_mises"].values == pytest.approx(v[2:])
+    two = grid_convergence(h[2:], v[2:], theoretical_order=2.0)
+    assert est["max_von_mises"].gci == pytest.approx(two.gci, rel=1e-12) and two.safety == 3.0
     assert len(est["max_displacement"].values) == 4
     # no mesh resolves the rims yet: no stress estimate (a single mesh, infinite GCI)
     none = sequence_estimates(rows[:1], {"max_displacement": 2.0, "max_von_mises": 2.0}, s)
@@ -736,10 +776,10 @@ def test_rim_stress_converges_once_the_coarsest_mesh_resolves_the_rim():
 
 
 def test_size_field_resolves_the_rims_from_the_first_mesh():
-    # refinement_field(rim=1): at distance R from every singular point the field asks for
-    # elements of at most R on the first mesh (scale 1) and R / 2^k on mesh k, and the seed
-    # at the point itself is no finer than the rim needs (R - gradation R, the disc's
-    # interior is excluded from the stress anyway).
+    # refinement_field (rim = 1/4): throughout a ball of 1.25 R around every singular point
+    # the field asks for elements of R / 4 on the first mesh (scale 1) and R / (4 r^k) on
+    # mesh k (its rim and the patches next to it resolved), and no finer (the disc's interior
+    # is excluded from the stress); outside the ball the size grows by the gradation.
     from hexfem.fem.adapt import refinement_field
 
     mesh = square()
@@ -756,5 +796,7 @@ def test_size_field_resolves_the_rims_from_the_first_mesh():
     for k in range(3):
         fk = f.scaled(2.0**-k)
         for p in s.points:
-            assert np.all(fk(p + ring) <= s.radius * 2.0**-k * (1 + 1e-9))
-    assert f(s.points).min() == pytest.approx((1 - 0.4) * s.radius)
+            for rho in (0.0, 0.5, 1.0, 1.25):
+                assert np.all(fk(p + rho * ring) <= 0.25 * s.radius * 2.0**-k * (1 + 1e-9))
+            assert np.all(fk(p + 1.5 * ring) <= (0.25 + 0.4 * 0.25) * s.radius * 2.0**-k * (1 + 1e-9))
+    assert f(s.points).min() == pytest.approx(0.25 * s.radius)

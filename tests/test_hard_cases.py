@@ -343,7 +343,8 @@ def test_nearly_incompressible_solid():
     mat = Material("rubbery", 1e9, 0.4999, 1000.0, 1e7)
     st = Structure.panels(mesh, thickness=t, material=mat)
     ta = targeted_analysis(st, parse_support(mesh, "boundary"), Loads(self_weight=False, pressure=q), tol=0.05,
-                           model="solid", quantities_wanted=("max_displacement",), mesh_size=0.2)
+                           model="solid", quantities_wanted=("max_displacement",), mesh_size=0.2,
+                           ratio=2.0)  # the volumetric constraint delays the asymptotic range: a wide ratio
     ref = navier(0.4999, t) * q / (mat.E * t**3 / (12 * (1 - 0.4999**2)))
     e = ta.estimates["max_displacement"]
     assert ta.chosen["element"] == "solid-tetp2" and ta.tol_met

@@ -35,13 +35,15 @@ Outside the discs the singular field still decays from the rim, so the largest s
 outside them usually lies on a rim: the quantity is the stress at the distance R from the
 singular point, which converges (stresses at a fixed distance from a singularity converge at
 the rate the mesh resolves that distance: interior estimates, Nitsche & Schatz 1974), but
-only on meshes whose elements at the rim are no larger than R. On coarser ones the rim is
-sampled on edges from the singular point itself, whose nodal value grows without bound (on
-the pavilion: 3.02, 3.01, 3.52, 3.46 MPa with rim elements of 2.4, 1.2, 0.6, 0.3 R, GCI 22 %
-oscillatory). The graded field therefore resolves the rims from the first mesh on
+only on meshes whose elements at the rim are small against R, so that the nodal values next
+to the rim are not recovered from patches that reach the singular point. On the pavilion
+(R = 36 mm at the 240-degree notches of its free edges) rim elements of 0.9, 0.5, 0.4 and
+<= 0.3 R gave 3.54, 3.40, 3.37 and 3.23-3.26 MPa. The graded field therefore refines a ball
+of radius 1.25 R around every singular point to R / 4 on the first mesh
 (:func:`hexfem.fem.adapt.refinement_field`, ``rim``), every mesh reports the size of the
-elements crossing the rims (``rim_h_m``), and a note says when the coarsest mesh of the
-estimate did not resolve them.
+elements crossing the rims where the stress is high (``rim_h_m``), and the stress estimate
+uses only the meshes with ``rim_h_m`` <= R / 2 (:func:`rim_resolved`), with a note naming
+the others.
 """
 
 from __future__ import annotations
@@ -86,6 +88,11 @@ QUANTITIES = {"max_displacement": "m", "max_von_mises": "pa"}
 #: Rims of excluded discs count in ``rim_h`` where their stress is within this share of the
 #: largest stress outside the discs (the rims on which the largest stress may lie).
 RIM_HOT = 0.3
+#: A mesh resolves the rims when ``rim_h`` is at most this share of the radius: only then is
+#: the stress on a rim converged (see :func:`hexfem.fem.adapt.refinement_field`, ``rim``).
+RIM_RESOLVED = 0.5
+#: Default refinement ratio of a mesh sequence.
+SEQUENCE_RATIO = float(np.sqrt(2.0))
 #: Theoretical orders (h^p) of the quantities per element.
 THEORETICAL_ORDER = {
     ("shell", 1): {"max_displacement": 2.0, "max_von_mises": 2.0},
@@ -758,25 +765,24 @@ def _row(level, scale, h, res, structure, q, t_total):
 
 
 def rim_resolved(rows, singular: SingularSet) -> list:
-    """The rows whose elements across the rims of the excluded discs are at most the radius.
+    """The rows whose elements across the rims of the excluded discs are at most R / 2.
 
-    Only on those is the stress outside the discs sampled from the field outside them (see
-    the module notes); every row counts when nothing is excluded.
+    Only on those is the stress on a rim converged (``RIM_RESOLVED``; see the module notes);
+    every row counts when nothing is excluded.
     """
     R = singular.radius
     if not (len(singular.points) and R > 0):
         return list(rows)
-    return [r for r in rows if r["rim_h_m"] <= R * (1.0 + 1e-9)]
+    return [r for r in rows if r["rim_h_m"] <= RIM_RESOLVED * R * (1.0 + 1e-9)]
 
 
 def sequence_estimates(rows, theoretical: dict, singular: SingularSet) -> dict:
     """Grid convergence of every quantity; the stress from the rim-resolved meshes only.
 
-    Meshes whose rim elements are larger than the radius sample the rim from nodal values
-    inside the disc, which grow without bound: measured on the pavilion, a sequence whose
-    coarsest mesh had rim elements of 1.8 R gave GCI 2.55 % (observed order 2.1) on a value
-    6 % above the limit of finer sequences; its two rim-resolved meshes give 6 % (two-mesh
-    GCI, safety factor 3).
+    Meshes with coarser rims sample the rim from nodal values recovered next to the singular
+    point: measured on the pavilion, a sequence with rim elements of 1.4 R, 0.8 R and 0.4 R
+    gave GCI 2.55 % (observed order 2.1) on a value 4-6 % above the limit of sequences whose
+    rims are all resolved.
     """
     out = {}
     for name, unit in QUANTITIES.items():
@@ -809,7 +815,7 @@ def targeted_analysis(
     order: int | None = None,
     refine: str = "auto",
     mesh_size: float | None = None,
-    ratio: float = 2.0,
+    ratio: float = SEQUENCE_RATIO,
     singular_radius: float | None = None,
     quantities_wanted=tuple(QUANTITIES),
     max_dofs: int = 400_000,
@@ -841,7 +847,11 @@ def targeted_analysis(
     mesh_size : float, optional
         Size of the coarsest mesh in m (default :func:`default_start_size`).
     ratio : float
-        Refinement ratio between successive meshes (>= 1.3, Celik 2008).
+        Refinement ratio between successive meshes (1.3 ... 4; Celik 2008 asks at least 1.3).
+        The default sqrt(2) doubles the elements per level: the three meshes of an estimate
+        (the observed order, and a check that the sequence is monotone) span a factor 4 in
+        elements instead of 16 with ratio 2, so the finest mesh a DOF budget allows can be
+        the third of a sequence.
     singular_radius : float, optional
         Radius of the discs excluded from the stress (default three thicknesses).
     quantities_wanted : sequence of str

@@ -9,8 +9,8 @@ self-similar, as Richardson extrapolation needs.
 :func:`refinement_field` places the seeds where the largest von Mises stress is decided: in
 elements whose stress is within ``hot`` of the largest (outside the region excluded around
 singular points) and whose indicator of the stress error is above the share of the
-tolerance, and at every singular point, sized so that the rim of its excluded disc is
-resolved from the coarsest mesh of the sequence on.
+tolerance, and in a ball around every singular point, sized so that the rim of its
+excluded disc is resolved from the coarsest mesh of the sequence on.
 """
 
 from __future__ import annotations
@@ -43,6 +43,11 @@ class SizeField:
         Size away from the seeds in m.
     exponents : (k,), optional
         How fast each seed's size shrinks in :meth:`scaled` (default 1 for every seed).
+    radii : (k,), optional
+        Radius in m of a ball around each seed with its size throughout (default 0: a point
+        seed); the size grows by the gradation from the ball's surface. :meth:`scaled` keeps
+        the radii (a ball around a singular point is a physical region, the disc excluded
+        from the stress and its rim).
     """
 
     seeds: np.ndarray
@@ -50,6 +55,7 @@ class SizeField:
     gradation: float
     h_max: float
     exponents: np.ndarray | None = None
+    radii: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         seeds = np.asarray(self.seeds, dtype=float).reshape(-1, 3)
@@ -59,6 +65,9 @@ class SizeField:
         ex = np.ones(len(sizes)) if self.exponents is None else np.asarray(self.exponents, float).reshape(-1)
         if len(ex) != len(sizes) or not np.all(ex >= 1):
             raise InputError("SizeField exponents must be one number >= 1 per seed")
+        rad = np.zeros(len(sizes)) if self.radii is None else np.asarray(self.radii, float).reshape(-1)
+        if len(rad) != len(sizes) or not (np.all(np.isfinite(rad)) and np.all(rad >= 0)):
+            raise InputError("SizeField radii must be one non-negative length in m per seed")
         if not (np.all(np.isfinite(sizes)) and np.all(sizes > 0)):
             raise InputError("SizeField sizes must be positive lengths in m")
         if not (np.isfinite(self.h_max) and self.h_max > 0):
@@ -69,6 +78,7 @@ class SizeField:
         object.__setattr__(self, "seeds", seeds[keep])
         object.__setattr__(self, "sizes", sizes[keep])
         object.__setattr__(self, "exponents", ex[keep])
+        object.__setattr__(self, "radii", rad[keep])
 
     @property
     def h_min(self) -> float:
@@ -82,8 +92,9 @@ class SizeField:
             return out
         for s in range(0, len(xyz), _CHUNK):
             p = xyz[s : s + _CHUNK]
-            d = np.sqrt(((p[:, None, :] - self.seeds[None, :, :]) ** 2).sum(-1))
-            out[s : s + _CHUNK] = np.minimum(out[s : s + _CHUNK], (self.sizes + self.gradation * d).min(axis=1))
+            d = np.sqrt(((p[:, None, :] - self.seeds[None, :, :]) ** 2).sum(-1)) - self.radii
+            out[s : s + _CHUNK] = np.minimum(out[s : s + _CHUNK],
+                                             (self.sizes + self.gradation * np.maximum(d, 0.0)).min(axis=1))
         return out
 
     def face_bound(self, centre, radius) -> np.ndarray:
@@ -92,7 +103,7 @@ class SizeField:
         radius = np.asarray(radius, dtype=float).reshape(-1)
         if not self.sizes.size:
             return np.full(len(centre), float(self.h_max))
-        d = np.sqrt(((centre[:, None, :] - self.seeds[None, :, :]) ** 2).sum(-1)) - radius[:, None]
+        d = np.sqrt(((centre[:, None, :] - self.seeds[None, :, :]) ** 2).sum(-1)) - radius[:, None] - self.radii
         return np.minimum(self.h_max, (self.sizes + self.gradation * np.maximum(d, 0.0)).min(axis=1))
 
     def scaled(self, s: float) -> "SizeField":
@@ -105,7 +116,7 @@ class SizeField:
         """
         s = float(s)
         return SizeField(self.seeds, self.sizes * s**self.exponents, self.gradation * s, self.h_max * s,
-                         self.exponents)
+                         self.exponents, self.radii)
 
     def summary(self) -> dict:
         return {
@@ -187,7 +198,7 @@ def refinement_field(
     rho_min: float = 1.0 / 32.0,
     gradation: float = 0.4,
     singular_exponent: float = 1.0,
-    rim: float = 1.0,
+    rim: float = 0.25,
 ) -> SizeField:
     """A size field from a pilot solve: fine where the largest stress and its error are.
 
@@ -222,15 +233,18 @@ def refinement_field(
     singular_exponent : float
         Exponent of the seeds at singular points (see :meth:`SizeField.scaled`).
     rim : float
-        Element size of the field at distance ``radius`` from every singular point (on the
-        rim of its excluded disc) on the first mesh of the sequence (scale 1), as a fraction
-        of ``radius``: the seed at the point gets ``rim * radius - gradation * radius`` (at
-        least a quarter of ``rim * radius``), so that mesh k of the sequence has elements of
-        ``rim * radius / ratio^k`` across the rim. The largest stress outside the discs lies
-        on a rim (the singular field decays away from the point); stresses at a fixed
-        distance from a singularity converge once the mesh resolves that distance (interior
-        estimates, Nitsche & Schatz 1974), while a rim wider than the elements next to it is
-        sampled from nodal values inside the disc, which grow without bound.
+        Element size, as a fraction of ``radius``, throughout a ball of radius
+        ``(1 + rim) * radius`` around every singular point on the first mesh of the sequence
+        (scale 1; mesh k has ``rim * radius / ratio^k``), growing by the gradation outside it.
+        The largest stress outside the discs usually lies on a rim (the singular field decays
+        away from the point); stresses at a fixed distance from a singularity converge once
+        the mesh resolves that distance (interior estimates, Nitsche & Schatz 1974), and the
+        nodal values next to the rim must not be recovered from patches that reach the
+        singular point. Measured on the pavilion (R = 36 mm at the 240-degree notches of its
+        free edges): rim elements of 0.9 R / 0.5 R / 0.4 R / <= 0.3 R gave 3.54 / 3.40 /
+        3.37 / 3.23-3.26 MPa, so only rims of about R / 3 or finer are converged; a point
+        seed (size growing by the gradation from the point) cannot give better than
+        ``gradation * radius`` at the rim, the ball can (about 150 elements per ball at 0.25).
     """
     if not (np.isfinite(tol) and tol > 0):
         raise InputError(f"tol={tol!r} must be a positive relative error")
@@ -253,16 +267,16 @@ def refinement_field(
     seeds = [centre[want]]
     sizes = [size[want] * np.maximum(rho[want], rho_min)]
     if len(singular_points):
-        # every singular point: its disc's rim must be resolved on every mesh of the sequence
-        # (h(radius) = rim * radius on the first), and the singular field around it
+        # every singular point: its disc and rim resolved on every mesh of the sequence
+        # (rim * radius throughout the ball on the first), and the singular field around it
         # (u ~ r^lambda, lambda < 1) is what holds back the convergence of the displacement
         # too (measured on the pavilion: refining the re-entrant corners of its free edges
         # moves the largest displacement by 0.7 %, the background by 0.06 %)
         r_eff = max(radius, 1e-3 * h_max)
-        h_rim = rim * r_eff
         seeds.append(singular_points)
-        sizes.append(np.full(len(singular_points), min(h_max, max(h_rim - gradation * r_eff, 0.25 * h_rim))))
+        sizes.append(np.full(len(singular_points), min(h_max, rim * r_eff)))
     exponents = np.concatenate([np.ones(len(seeds[0]))] + [np.full(len(x), singular_exponent) for x in seeds[1:]])
+    radii = np.concatenate([np.zeros(len(seeds[0]))] + [np.full(len(x), (1.0 + rim) * radius) for x in seeds[1:]])
     seeds = np.concatenate(seeds)
     sizes = np.concatenate(sizes)
-    return SizeField(seeds, sizes, gradation, h_max, exponents)
+    return SizeField(seeds, sizes, gradation, h_max, exponents, radii)

@@ -108,7 +108,7 @@ def mesh_parts(
         Local element size: ``size_field(xyz)`` maps (k, 3) points to (k,) sizes in m
         (e.g. :class:`hexfem.fem.adapt.SizeField`); the size used is the smaller of it and
         ``mesh_size``. Polygon edges get node counts from the integral of 1 / size along them
-        (graded by a geometric progression where the size grows from one end to the other);
+        (split where the size turns, each piece graded by a geometric progression);
         inside the faces gmsh follows the field through its size callback. An optional method
         ``size_field.face_bound(centre, radius)`` (a lower bound of the size within a ball)
         lets faces the field does not refine skip the callback. None: uniform ``mesh_size``.
@@ -142,20 +142,42 @@ def mesh_parts(
         for i in used:
             x, y, z = mesh.vertices[i]
             geo.addPoint(float(x), float(y), float(z), h, int(i) + 1)
-        for e, (a, b) in enumerate(edges):
-            geo.addLine(int(a) + 1, int(b) + 1, e + 1)
         if size_field is not None:
-            nseg, coef = _graded_segments(mesh, size_field, h, even=element == "quad")
-            for e, (ns, q) in enumerate(zip(nseg, coef)):
-                geo.mesh.setTransfiniteCurve(e + 1, int(ns) + 1, "Progression", float(q))
-        elif element == "quad":
-            # blossom full-quad needs an even number of boundary segments on every
-            # surface: give every edge an even number of segments of length <= h
-            nseg = 2 * np.maximum(1, np.ceil(mesh.edge_lengths / (2 * h))).astype(int)
-            for e, ns in enumerate(nseg):
-                geo.mesh.setTransfiniteCurve(e + 1, int(ns) + 1)
+            # each edge in pieces over which the size is monotone, each graded by a progression
+            pieces = _graded_segments(mesh, size_field, h, even=element == "quad")
+            a_pt, b_pt = mesh.vertices[edges[:, 0]], mesh.vertices[edges[:, 1]]
+            point_tag, line_tag = mesh.n_vertices, 0
+            curves = []
+            for e, plist in enumerate(pieces):
+                ends = [int(edges[e, 0]) + 1]
+                for t, _, _ in plist[1:]:
+                    point_tag += 1
+                    x, y, z = a_pt[e] + t * (b_pt[e] - a_pt[e])
+                    geo.addPoint(float(x), float(y), float(z), h, point_tag)
+                    ends.append(point_tag)
+                ends.append(int(edges[e, 1]) + 1)
+                tags = []
+                for k, (_, ns, q) in enumerate(plist):
+                    line_tag += 1
+                    geo.addLine(ends[k], ends[k + 1], line_tag)
+                    geo.mesh.setTransfiniteCurve(line_tag, int(ns) + 1, "Progression", float(q))
+                    tags.append(line_tag)
+                curves.append(tags)
+        else:
+            for e, (a, b) in enumerate(edges):
+                geo.addLine(int(a) + 1, int(b) + 1, e + 1)
+            curves = [[e + 1] for e in range(len(edges))]
+            if element == "quad":
+                # blossom full-quad needs an even number of boundary segments on every
+                # surface: give every edge an even number of segments of length <= h
+                nseg = 2 * np.maximum(1, np.ceil(mesh.edge_lengths / (2 * h))).astype(int)
+                for e, ns in enumerate(nseg):
+                    geo.mesh.setTransfiniteCurve(e + 1, int(ns) + 1)
         for f in range(mesh.n_faces):
-            loop = signed[mesh.face_offsets[f] : mesh.face_offsets[f + 1]].tolist()
+            loop = []
+            for sg in signed[mesh.face_offsets[f] : mesh.face_offsets[f + 1]]:
+                tags = curves[abs(int(sg)) - 1]
+                loop += tags if sg > 0 else [-t for t in reversed(tags)]
             geo.addCurveLoop(loop, f + 1)
             geo.addPlaneSurface([f + 1], f + 1)
         geo.synchronize()
@@ -218,11 +240,23 @@ def mesh_parts(
     )
 
 
-def _graded_segments(mesh: PolyMesh, size_field, h: float, *, even: bool, samples: int = 33):
-    """Segments per edge from the integral of 1 / size, and the progression of their lengths.
+def _graded_segments(mesh: PolyMesh, size_field, h: float, *, even: bool, samples: int = 33) -> list:
+    """Pieces of every edge with their segment counts and progression ratios.
 
-    Returns (E,) segment counts (even when ``even``) and (E,) gmsh progression ratios (1 for
-    a uniform spacing: where the size is smallest inside the edge rather than at an end).
+    The size along each edge is sampled; the edge is split where the sampled size turns
+    markedly (:func:`_turns`: an edge between two refined corners, or with a seed beside its
+    middle), so that a geometric progression over each piece follows it (a single
+    progression over an edge refined at both ends spaced it uniformly at its mean size, 7.7
+    times the size asked at the ends on the unit square with 5 mm seeds at two corners); the
+    progression starts at the size asked at the piece's fine end (:func:`_progression`). Each piece gets the segments of the
+    integral of 1 / size over it (an even number when ``even``: blossom full-quad needs an
+    even count on every surface's boundary).
+
+    Returns
+    -------
+    list
+        Per edge, a list of ``(t_start, segments, ratio)`` for its pieces in order along the
+        edge (``t_start`` in [0, 1) from its first vertex; ratio 1: uniform spacing).
     """
     a = mesh.vertices[mesh.edges[:, 0]]
     b = mesh.vertices[mesh.edges[:, 1]]
@@ -232,15 +266,70 @@ def _graded_segments(mesh: PolyMesh, size_field, h: float, *, even: bool, sample
     if not np.all(np.isfinite(size)) or np.any(size <= 0):
         raise InputError("size_field returned a size that is not a positive number")
     length = mesh.edge_lengths
-    inv = 1.0 / size
-    count = length * np.sum(0.5 * (inv[:, 1:] + inv[:, :-1]), axis=1) / (samples - 1)
-    n = np.maximum(1, np.ceil(count - 1e-9)).astype(int)
-    if even:
-        n = 2 * np.maximum(1, np.ceil(n / 2)).astype(int)
-    h0, h1 = size[:, 0], size[:, -1]
-    monotone = np.min(size, axis=1) >= 0.95 * np.minimum(h0, h1)
-    ratio = np.where(monotone & (n > 1), (h1 / h0) ** (1.0 / np.maximum(n - 1, 1)), 1.0)
-    return n, ratio
+    out = []
+    for e in range(len(a)):
+        z = size[e]
+        cuts = sorted(_turns(z, 0, samples - 1))
+        bounds = [0, *cuts, samples - 1]
+        pieces = []
+        for i0, i1 in zip(bounds[:-1], bounds[1:]):
+            inv = 1.0 / z[i0 : i1 + 1]
+            count = length[e] * np.sum(0.5 * (inv[1:] + inv[:-1])) / (samples - 1)
+            n = max(1, int(np.ceil(count - 1e-9)))
+            if even:
+                n = 2 * max(1, int(np.ceil(n / 2)))
+            piece = length[e] * (s[i1] - s[i0])
+            if even:
+                # blossom full-quad meshes every curve with half its nodes (ratio q^2) and then
+                # splits each segment in two: the first half-count segment is twice the size
+                q = np.sqrt(_progression(piece, n // 2, 2.0 * min(z[i0], z[i1])))
+            else:
+                q = _progression(piece, n, min(z[i0], z[i1]))
+            pieces.append((float(s[i0]), n, q if z[i1] >= z[i0] else 1.0 / q))
+        out.append(pieces)
+    return out
+
+
+def _progression(length: float, n: int, small: float) -> float:
+    """Ratio q >= 1 of n segments over ``length`` whose smallest (first) one is ``small``.
+
+    Solves small (q^n - 1) / (q - 1) = length by bisection, so that the fine end of a piece
+    gets the size asked there exactly and the rounding of the segment count goes to the
+    coarse end; 1 (uniform, finer than asked) when n segments of ``small`` already exceed it.
+    """
+    target = length / small
+    if n < 2 or target <= n:
+        return 1.0
+    lo, hi = 1.0, target ** (1.0 / (n - 1))
+    for _ in range(60):
+        q = 0.5 * (lo + hi)
+        if (q**n - 1.0) / (q - 1.0) < target:
+            lo = q
+        else:
+            hi = q
+    return 0.5 * (lo + hi)
+
+
+def _turns(z: np.ndarray, i0: int, i1: int, *, grow: float = 1.25) -> list:
+    """Sample indices in (i0, i1) where the sampled size ``z`` turns markedly.
+
+    Split at the largest interior size when it exceeds both ends by ``grow`` (an edge refined
+    at both ends), else at the smallest when both ends exceed it by ``grow`` (a seed beside the
+    middle), and recurse; milder wiggles (seeds spread along the edge) are left to the
+    progression.
+    """
+    if i1 - i0 < 2:
+        return []
+    inner = z[i0 + 1 : i1]
+    j = int(np.argmax(inner))
+    run = np.flatnonzero(inner[j:] < inner[j] * (1 - 1e-9))
+    j += (run[0] if run.size else len(inner) - j) // 2  # the middle of a plateau (the size cap)
+    if inner[j] <= grow * max(z[i0], z[i1]):
+        j = int(np.argmin(inner))
+        if inner[j] * grow >= min(z[i0], z[i1]):
+            return []
+    k = i0 + 1 + j
+    return [*_turns(z, i0, k, grow=grow), k, *_turns(z, k, i1, grow=grow)]
 
 
 def _size_callback(mesh: PolyMesh, size_field, h: float):
