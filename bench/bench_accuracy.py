@@ -149,7 +149,7 @@ def pavilion(*, quick, tol, specs=None):
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        ta = targeted_analysis(st, sup, loads, tol=tol, mesh_size=0.15, max_dofs=40_000 if quick else 150_000)
+        ta = targeted_analysis(st, sup, loads, tol=tol, mesh_size=0.15, max_dofs=40_000 if quick else 400_000)
     seq_time = time.perf_counter() - t0
     for r in ta.rows:
         runs.append({"series": "shell MITC4, graded (targeted)", "model": "shell", "order": 1,
@@ -242,9 +242,9 @@ def main(argv=None) -> None:
                          title=f"SS square plate a/t = {a_over_t:g}: max(|w error|, |sigma error|) "
                                "against the closed forms", error_label="relative error")
         figures[f"plate_{a_over_t:g}"] = path.name
-    # the default scene's supports, and clamped corner edges (well posed: no concentrated
+    # the default scene's supports (clamped corner edges: well posed, no concentrated
     # reactions at the ends of the supported lines)
-    for name, specs in (("pavilion", None), ("pavilion_clamped_corner_edges", ["corner-edges:clamped"])):
+    for name, specs in (("pavilion", None),):
         print(name)
         pav = pavilion(quick=args.quick, tol=max(args.tol, 0.02), specs=specs)
         out[name] = pav

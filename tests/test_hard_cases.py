@@ -272,6 +272,47 @@ def test_stiffness_contrast_of_a_million(root):
     assert c["digits_lost"] > 13
 
 
+def _two_part_strip(E_root, E_tip):
+    L, b, t = 1.0, 0.1, 0.01
+    v = np.array([[0, 0, 0], [0.5, 0, 0], [1, 0, 0], [0, b, 0], [0.5, b, 0], [1, b, 0.0]])
+    mesh = PolyMesh.from_faces(v, [[0, 1, 4, 3], [1, 2, 5, 4]])
+    mats = tuple(Material(f"m{i}", e, 0.0, 1000.0, 1e7) for i, e in enumerate((E_root, E_tip)))
+    return mesh, Structure(mesh, t, np.array([0, 1]), mats, 0)
+
+
+def test_stiffness_contrast_beyond_the_unscaled_amplification():
+    # The mechanism check uses the Jacobi-scaled amplification |K~| |x~| / |f~|, which a
+    # contrast between parts does not inflate: a stiff root (1e8 times the tip's modulus)
+    # has |K| |x| / |f| = 1.1e15 (refused as a mechanism by an unscaled 1e14 limit) but a
+    # scaled 3.7e6, and its tip deflection is the tip cantilever's to 1e-6 (measured 1.5e-7).
+    # A stiff tip on a soft root loses digits for real (a rigid body riding on a weak
+    # support): at 1e10 the reactions miss the load by 3.5 % (measured), which the analysis
+    # flags (equilibrium check failed, warning); at 1e11 the factorisation fails and the
+    # message names the stiffness contrast.
+    L, b, t, q, E0 = 1.0, 0.1, 0.01, 100.0, 1e9
+    mesh, st = _two_part_strip(1e8 * E0, E0)
+    nodes, conn, part, gi = grid_mesh(np.linspace(0, L, 33), np.linspace(0, b, 3),
+                                      part_of=lambda c: (c[:, 0] > 0.5).astype(np.int64))
+    vn = np.array([gi[0, 0], gi[16, 0], gi[32, 0], gi[0, 2], gi[16, 2], gi[32, 2]])
+    surf = SurfaceMesh(nodes, conn, part, "quad", vn, L / 32)
+    sup = [parse_support(mesh, "x=0:clamped")]
+    load = Loads(self_weight=False, pressure=q)
+    res = solve_shell(st, sup, load, surface=surf)
+    tip = -res.displacement[res.points[:, 0] > L - 1e-9, 2].mean()
+    I, A, kap = b * t**3 / 12, b * t, 5 / 6
+    ref = q * b * 0.5**4 / (8 * E0 * I) + q * b * 0.5**2 / (2 * kap * E0 / 2 * A)  # [B], tip part alone
+    assert tip == pytest.approx(ref, rel=1e-6)
+    assert res.solver["amplification"] > 1e14 and res.solver["amplification_scaled"] < 1e8
+    from hexfem.fem.analysis import analyze
+
+    mesh, st = _two_part_strip(E0, 1e10 * E0)
+    a = analyze(st, [parse_support(mesh, "x=0:clamped")], load, model="shell", mesh_size=L / 32)
+    assert not a.summary["equilibrium_ok"] and a.summary["equilibrium_error"] > 1e-3
+    mesh, st = _two_part_strip(E0, 1e11 * E0)
+    with pytest.raises(InputError, match="stiffness contrast"):
+        analyze(st, [parse_support(mesh, "x=0:clamped")], load, model="shell", mesh_size=L / 32)
+
+
 # ---------------------------------------------------------------------- large net
 def test_large_net_n90():
     # hexagon_net(90) (1306 panels, side 30 m so that the panels are pavilion-sized), 12 mm

@@ -19,9 +19,17 @@ log = logging.getLogger("hexfem")
 #: Largest normwise backward error |K x - f| / (|K| |x| + |f|) (infinity norms) accepted
 #: from a direct solve; a stable factorisation reaches about 1e-16.
 BACKWARD_LIMIT = 1e-10
-#: |K| |x| / |f| beyond which the system counts as singular: the solution would carry
-#: fewer than about two correct digits in double precision.
+#: Amplification |K~| |x~| / |f~| of the Jacobi-scaled system (K~ = D^-1 K D^-1, x~ = D x,
+#: f~ = D^-1 f, D = diag(K)^1/2) beyond which the system counts as singular: the solution
+#: would carry fewer than about two correct digits in double precision. The scaling takes
+#: out stiffness contrasts between parts (the unscaled |K| |x| / |f| grows with the contrast:
+#: 7.7e13 at a contrast of 1e6 on a cantilever whose scaled value is 1e9), so that only a
+#: (near) mechanism reaches it.
 AMPLIFICATION_LIMIT = 1e14
+#: A factorisation failure names the stiffness contrast when diag(K) spans more than this
+#: (an ordinary shell spans 1e6 ... 1e8 between rotations and translations; a 1e6 contrast
+#: between parts about 1e12; pardiso fails near 1e17).
+DIAGONAL_SPREAD_NOTE = 1e13
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,10 +151,25 @@ def solve_spd(
             )
         return LinearSolve(x, choice, res, iters, True, dt, info)
 
-    if choice == "pardiso":
-        solve = _pardiso_factor(K)
-    else:
-        solve = _splu_factor(K)
+    diag = np.asarray(K.diagonal(), dtype=float)
+    if not np.all(diag > 0):
+        raise InputError(
+            f"the stiffness matrix has {int(np.sum(~(diag > 0)))} degrees of freedom without stiffness: "
+            "the supports leave the structure free to move (a mechanism) or some part is not "
+            "connected; add supports or fix more components"
+        )
+    dsc = np.sqrt(diag)
+    try:
+        solve = _pardiso_factor(K) if choice == "pardiso" else _splu_factor(K)
+    except InputError as exc:
+        spread = float(diag.max() / diag.min())
+        if spread > DIAGONAL_SPREAD_NOTE:
+            raise InputError(
+                f"{exc}; or: the diagonal of the stiffness matrix spans a factor {spread:.2g}, a "
+                "stiffness contrast between parts beyond what a double-precision factorisation "
+                "resolves; reduce the contrast (e.g. model the stiff part as a support)"
+            ) from None
+        raise
     knorm = float(abs(K).sum(axis=1).max())
     finf = float(np.abs(f).max())
 
@@ -177,12 +200,18 @@ def solve_spd(
         if hasattr(solve, "free"):
             solve.free()
     dt = time.perf_counter() - t0
-    amplification = knorm * float(np.abs(x).max()) / finf if np.all(np.isfinite(x)) else np.inf
-    info = {"backward_error": back, "amplification": amplification}
-    if not np.isfinite(back) or amplification > AMPLIFICATION_LIMIT or back > BACKWARD_LIMIT:
+    if np.all(np.isfinite(x)):
+        amplification = knorm * float(np.abs(x).max()) / finf
+        Ks = sp.diags(1.0 / dsc) @ K @ sp.diags(1.0 / dsc)
+        scaled = (float(abs(Ks).sum(axis=1).max()) * float(np.abs(dsc * x).max())
+                  / max(float(np.abs(f / dsc).max()), 1e-300))
+    else:
+        amplification = scaled = np.inf
+    info = {"backward_error": back, "amplification": amplification, "amplification_scaled": scaled}
+    if not np.isfinite(back) or scaled > AMPLIFICATION_LIMIT or back > BACKWARD_LIMIT:
         raise InputError(
-            f"the stiffness matrix is singular to working precision ({choice}: |K| |x| / |f| = "
-            f"{amplification:.3g}, backward error {back:.3g}): the supports leave the structure "
+            f"the stiffness matrix is singular to working precision ({choice}: Jacobi-scaled "
+            f"|K| |x| / |f| = {scaled:.3g}, backward error {back:.3g}): the supports leave the structure "
             "free to move (a mechanism) or some part is not connected to a support; add supports "
             "or fix more components"
         )
