@@ -6,9 +6,10 @@ series with the Mindlin shear term for the centre deflection, Kirchhoff centre m
 order 1) on gmsh quads, quadratic tetrahedra (TetP2, one prism layer) and linear tetrahedra
 (TetP1, two layers, locking), at a/t = 20 and 100. Error = |value / closed form - 1|.
 
-The default pavilion (hexagon_net(12), 6 m, rise 1.5 m tangent-plane dome, 12 mm plywood,
-self-weight, the supports of pipeline/scenes/pavilion.toml): shell on uniform meshes, the shell sequence of the
-accuracy-targeted analysis (graded size field), and TetP2 solids. No closed form: the error
+The default pavilion (pipeline/scenes/pavilion.toml run through grid, form finding and
+planarization; its panels, material, supports and loads as the scene's analysis stage builds
+them): shell on uniform meshes, the shell sequence of the accuracy-targeted analysis (graded
+size field), and TetP2 solids. No closed form: the error
 of each model is taken against its own Richardson extrapolation (the discretisation error
 ``--tol`` controls); quantities as in hexfem.fem.accuracy (largest displacement, largest
 von Mises stress outside 3 thicknesses of singular points).
@@ -39,10 +40,10 @@ from common import RESULTS, write_results  # noqa: E402
 from hexfem.errors import ConvergenceWarning  # noqa: E402
 from hexfem.fem import Loads, Structure, parse_support  # noqa: E402
 from hexfem.fem.accuracy import quantities, singular_set, targeted_analysis  # noqa: E402
-from hexfem.fem.cases import MC_SS, hard_ss, navier_mindlin_ss, planar_dome, square  # noqa: E402
+from hexfem.fem.cases import MC_SS, hard_ss, navier_mindlin_ss, square  # noqa: E402
 from hexfem.fem.shell import solve_shell  # noqa: E402
 from hexfem.fem.solid import solve_solid  # noqa: E402
-from hexfem.materials import Material, get_material  # noqa: E402
+from hexfem.materials import Material  # noqa: E402
 from hexfem.plots import pareto_front, plot_speed_error  # noqa: E402
 
 NU = 0.3
@@ -59,6 +60,36 @@ def _nearest(res, xyz):
 
 
 # ---------------------------------------------------------------------- plates
+def shell_reference(ta, mesh, st, sup, loads, sing):
+    """Richardson limit of the targeted quantities: the graded sequence one level further.
+
+    The last two meshes of the sequence and one finer (so that the chosen mesh is measured
+    against finer meshes than its own estimate used); where the three do not converge
+    monotonically the finest value stands in. Returns (reference dict, estimates dict, DOFs).
+    """
+    from hexfem.fem.accuracy import grid_convergence, representative_size
+    from hexfem.fem.meshing import mesh_parts
+
+    h_ref, fld = ta.refined(1)
+    fine = solve_shell(st, sup, loads, surface=mesh_parts(mesh, mesh_size=h_ref, size_field=fld))
+    qf = quantities(fine, sing)
+    seq = ta.rows[-2:] + [{"h_m": representative_size(fine, st), "max_displacement_m": qf["max_displacement"],
+                           "max_von_mises_pa": qf["max_von_mises"]}]
+    ref, estimates = {}, {}
+    for k in ("max_displacement_m", "max_von_mises_pa"):
+        g = grid_convergence([r["h_m"] for r in seq], [r[k] for r in seq], theoretical_order=2)
+        estimates[k] = g.to_dict()
+        ref[k] = g.extrapolated if g.extrapolated is not None else seq[-1][k]
+    return ref, estimates, fine.dofs
+
+
+def mark_front(candidates):
+    """Set 'on_front' on every candidate (error against time)."""
+    front = pareto_front([r["time_s"] for r in candidates], [r["error"] for r in candidates])
+    for r, f in zip(candidates, front):
+        r["on_front"] = bool(f)
+
+
 def plate(a_over_t, *, quick, tol):
     a = 1.0
     t = a / a_over_t
@@ -68,6 +99,8 @@ def plate(a_over_t, *, quick, tol):
     mesh = square(a)
     st = Structure.panels(mesh, thickness=t, material=MAT)
     loads = Loads(self_weight=False, pressure=Q)
+    sup_shell = hard_ss(mesh, a)
+    sing = singular_set(st, sup_shell, loads)
     rows = []
 
     def record(series, res, model, order, mesh_size, **extra):
@@ -76,18 +109,20 @@ def plate(a_over_t, *, quick, tol):
             s = res.point_data["von_mises_bottom_pa"][_nearest(res, [a / 2, a / 2, 0.0])]
         else:
             s = res.point_data["von_mises_pa"][_nearest(res, [a / 2, a / 2, -t / 2])]
+        q = quantities(res, sing)
         row = {"series": series, "model": model, "order": order, "mesh_size_m": mesh_size, "dofs": res.dofs,
                "time_s": _wall(res), **{f"{k}_s": v for k, v in res.timings.items()},
                "w_m": float(w), "sigma_pa": float(s), "error_w": abs(w / w_ref - 1),
-               "error_sigma": abs(s / s_ref - 1), **extra}
-        row["error"] = max(row["error_w"], row["error_sigma"])
+               "error_sigma": abs(s / s_ref - 1), "max_displacement_m": q["max_displacement"],
+               "max_von_mises_pa": q["max_von_mises"], **extra}
         rows.append(row)
         print(f"  a/t={a_over_t:g} {series:28s} h={mesh_size:.4f} dofs={res.dofs:7d} time {row['time_s']:6.2f} s"
-              f"  w {100 * (w / w_ref - 1):+.3f} %  sigma {100 * (s / s_ref - 1):+.3f} %")
+              f"  centre w {100 * (w / w_ref - 1):+.3f} %  sigma {100 * (s / s_ref - 1):+.3f} %"
+              f"  max VM {q['max_von_mises'] / 1e6:.5f} MPa")
 
     sizes = [1 / 4, 1 / 8, 1 / 16, 1 / 32] + ([] if quick else [1 / 64])
     for h in sizes:
-        record("shell MITC4 (order 1)", solve_shell(st, hard_ss(mesh, a), loads, mesh_size=h), "shell", 1, h)
+        record("shell MITC4 (order 1)", solve_shell(st, sup_shell, loads, mesh_size=h), "shell", 1, h)
     sup = parse_support(mesh, "boundary")  # the solid's pinned edges are hard supports
     p2 = {20.0: [0.2, 0.1, 0.05] + ([] if quick else [0.025]), 100.0: [0.06] + ([] if quick else [0.03])}[a_over_t]
     for h in p2:
@@ -100,20 +135,31 @@ def plate(a_over_t, *, quick, tol):
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        ta = targeted_analysis(st, hard_ss(mesh, a), loads, tol=tol)
+        ta = targeted_analysis(st, sup_shell, loads, tol=tol)
     seq_time = time.perf_counter() - t0
     res = ta.result
     record("targeted (tol)", res, ta.chosen["model"], ta.chosen["order"], ta.chosen["mesh_size_m"],
            sequence_time_s=seq_time)
     chosen = rows.pop()
     chosen["series"] = "chosen"
+    # errors of the quantities the analysis targets: the largest deflection (the centre's,
+    # closed form) and the largest von Mises stress outside the discs (at the rims of the
+    # plate's corners, where the twisting moment peaks: no closed form, the graded shell's
+    # Richardson limit; the solids are measured against it too, their 3-D model difference
+    # included)
+    ref, ref_est, ref_dofs = shell_reference(ta, mesh, st, sup_shell, loads, sing)
+    for r in rows + [chosen]:
+        r["error_max_displacement"] = abs(r["max_displacement_m"] / w_ref - 1)
+        r["error_max_von_mises"] = abs(r["max_von_mises_pa"] / ref["max_von_mises_pa"] - 1)
+        r["error"] = max(r["error_max_displacement"], r["error_max_von_mises"])
+    mark_front(rows + [chosen])
     est = ta.error_estimate()
-    cand = [r for r in rows] + [chosen]
-    front = pareto_front([r["time_s"] for r in cand], [r["error"] for r in cand])
-    for r, f in zip(cand, front):
-        r["on_front"] = bool(f)
     return {
-        "a_over_t": a_over_t, "w_ref_m": w_ref, "sigma_ref_pa": s_ref, "rows": rows,
+        "a_over_t": a_over_t, "w_ref_m": w_ref, "sigma_ref_pa": s_ref,
+        "max_von_mises_ref_pa": ref["max_von_mises_pa"], "reference_sequence": ref_est, "reference_dofs": ref_dofs,
+        "error_note": "error = max(|max displacement / Navier-Mindlin - 1|, |max von Mises outside the discs / "
+                      "graded-shell Richardson limit - 1|); error_w and error_sigma: the centre's closed forms",
+        "rows": rows,
         "chosen": chosen | {"tol": tol, "estimate": {k: est[k] for k in ("max_displacement_rel", "max_von_mises_rel",
                                                                           "observed_order", "tol_met")},
                             "chosen": ta.chosen, "sequence_dofs": [r["dofs"] for r in ta.rows]},
@@ -121,20 +167,24 @@ def plate(a_over_t, *, quick, tol):
 
 
 # ---------------------------------------------------------------------- pavilion
-def scene_supports():
-    """The default pavilion scene's supports (pipeline/scenes/pavilion.toml)."""
-    import tomllib
+def scene_problem():
+    """The default pavilion's structure, supports and loads, as its analysis stage builds them."""
+    from pipeline.runner import run_stages
+    from pipeline.scene import load_scene
+    from pipeline.stages import _fem_params, fem_problem, pipeline_stages
 
-    path = Path(__file__).resolve().parents[1] / "pipeline" / "scenes" / "pavilion.toml"
-    return list(tomllib.loads(path.read_text())["analysis"]["supports"])
+    scene = load_scene(Path(__file__).resolve().parents[1] / "pipeline" / "scenes" / "pavilion.toml")
+    stages = [s for s in pipeline_stages() if s.name in ("grid", "formfind", "planarize")]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the planarized net's non-convex panels are reported by the scene
+        run = run_stages(stages, scene, cache_dir=None, progress=lambda msg: None)
+    p = _fem_params(scene)
+    st, sup, loads = fem_problem(p, run.outputs["grid"], run.outputs["planarize"].mesh)
+    return run.outputs["planarize"].mesh, st, sup, loads, list(p["supports"])
 
 
-def pavilion(*, quick, tol, specs=None):
-    net, mesh = planar_dome(12)
-    st = Structure.panels(mesh, thickness=0.012, material=get_material("plywood"))
-    specs = scene_supports() if specs is None else specs
-    sup = [parse_support(mesh, s, corners=net.corner_vertices) for s in specs]
-    loads = Loads()
+def pavilion(*, quick, tol):
+    mesh, st, sup, loads, specs = scene_problem()
     sing = singular_set(st, sup, loads)
     runs = []
 
@@ -162,27 +212,13 @@ def pavilion(*, quick, tol, specs=None):
     for h in [0.2, 0.1] if quick else [0.2, 0.1, 0.07]:
         record("solid TetP2, uniform", solve_solid(st, sup, loads, mesh_size=h, order=2), "solid", 2, h)
     # references: each model's Richardson extrapolation. Shell: the graded sequence continued
-    # one level beyond the chosen mesh (so that the chosen mesh's error is measured against
-    # finer meshes than its own estimate used); solid: its three meshes.
-    from hexfem.fem.accuracy import grid_convergence, representative_size
-    from hexfem.fem.meshing import mesh_parts
+    # one level beyond the chosen mesh (shell_reference); solid: its three meshes.
+    from hexfem.fem.accuracy import grid_convergence
 
     est = ta.error_estimate()
-    h_ref, fld = ta.refined(1)
-    surf = mesh_parts(mesh, mesh_size=h_ref, size_field=fld)
-    fine = solve_shell(st, sup, loads, surface=surf)
-    qf = quantities(fine, sing)
-    print(f"  pavilion reference level dofs={fine.dofs:7d}")
-    seq = ta.rows[-2:] + [{"h_m": representative_size(fine, st), "max_displacement_m": qf["max_displacement"],
-                           "max_von_mises_pa": qf["max_von_mises"]}]
-    ref = {"shell": {}}
-    ref_estimates = {}
-    for k in ("max_displacement_m", "max_von_mises_pa"):
-        g = grid_convergence([r["h_m"] for r in seq], [r[k] for r in seq], theoretical_order=2)
-        ref_estimates[k] = g.to_dict()
-        # no monotone convergence, no extrapolation: the finest value stands in
-        ref["shell"][k] = g.extrapolated if g.extrapolated is not None else seq[-1][k]
-
+    shell_ref, ref_estimates, ref_dofs = shell_reference(ta, mesh, st, sup, loads, sing)
+    print(f"  pavilion reference level dofs={ref_dofs:7d}")
+    ref = {"shell": shell_ref}
     solid = [r for r in runs if r["model"] == "solid"]
     ref["solid"] = {}
     for k in ("max_displacement_m", "max_von_mises_pa"):
@@ -199,17 +235,19 @@ def pavilion(*, quick, tol, specs=None):
     level = ta.rows[-1]["level"]
     chosen = next(r for r in runs if r.get("level") == level)
     chosen = dict(chosen) | {"series": "chosen", "sequence_time_s": seq_time}
-    cand = runs + [chosen]
-    front = pareto_front([r["time_s"] for r in cand], [r["error"] for r in cand])
-    for r, f in zip(cand, front):
-        r["on_front"] = bool(f)
+    # the front of the alternative settings (uniform shells, solids) and the chosen one; the
+    # coarser meshes of the chosen sequence are plotted but not alternatives: their errors are
+    # only known once the finer meshes of the sequence are solved
+    for r in runs:
+        r["in_sequence"] = "level" in r
+    mark_front([r for r in runs if not r["in_sequence"]] + [chosen])
     return {
-        "structure": "hexagon_net(12), side 6 m, rise 1.5 m (planar tangent-plane dome), 12 mm plywood, "
-                     "self-weight",
+        "structure": "the default pavilion scene (pipeline/scenes/pavilion.toml): form-found, planarized "
+                     "hexagon_net(12), its panels, material, supports and loads",
         "supports": specs,
         "references": ref,
         "reference_sequence": ref_estimates,
-        "reference_dofs": fine.dofs,
+        "reference_dofs": ref_dofs,
         "reference_note": "each model against its own Richardson extrapolation (discretisation error); the "
                           "shell and solid limits differ by the model error",
         "model_difference": {k: ref["solid"][k] / ref["shell"][k] - 1 for k in ref["shell"]},
@@ -244,9 +282,9 @@ def main(argv=None) -> None:
         figures[f"plate_{a_over_t:g}"] = path.name
     # the default scene's supports (clamped corner edges: well posed, no concentrated
     # reactions at the ends of the supported lines)
-    for name, specs in (("pavilion", None),):
+    for name in ("pavilion",):
         print(name)
-        pav = pavilion(quick=args.quick, tol=max(args.tol, 0.02), specs=specs)
+        pav = pavilion(quick=args.quick, tol=max(args.tol, 0.02))
         out[name] = pav
         path = RESULTS / f"accuracy_{name}.png"
         c = pav["chosen"]

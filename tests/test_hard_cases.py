@@ -273,7 +273,7 @@ def test_stiffness_contrast_of_a_million(root):
 
 
 def _two_part_strip(E_root, E_tip):
-    L, b, t = 1.0, 0.1, 0.01
+    b, t = 0.1, 0.01
     v = np.array([[0, 0, 0], [0.5, 0, 0], [1, 0, 0], [0, b, 0], [0.5, b, 0], [1, b, 0.0]])
     mesh = PolyMesh.from_faces(v, [[0, 1, 4, 3], [1, 2, 5, 4]])
     mats = tuple(Material(f"m{i}", e, 0.0, 1000.0, 1e7) for i, e in enumerate((E_root, E_tip)))
