@@ -4,6 +4,7 @@ from __future__ import annotations
 
 
 import datetime as _dt
+import json
 import logging
 from pathlib import Path
 
@@ -125,14 +126,43 @@ def _planarize_section(run: Run, out: Path, view_size) -> Section:
                    "little as possible while every panel's corners lie on one plane.")
 
 
-def _fabricate_section(run: Run, out: Path, view_size) -> Section:
-    from hexfem.fabricate import bill_of_materials
+#: What the report's fabrication/ folder holds besides the shop files: the fabricate stage
+#: key and what write_shop_files returned for it.
+SHOP_MANIFEST = "manifest.json"
+
+
+def shop_files(run: Run, shop: Path) -> dict:
+    """The shop files of the run's fabrication in ``shop``, written only when they changed.
+
+    They are reused when the fabricate stage came from the cache and ``shop``'s manifest
+    names its key and hexfem's version with every file present (writing the STEP and the
+    STL prints takes seconds: 2 s on the pavilion, 14 s at n = 30); otherwise rewritten.
+    """
+    import hexfem
+    from hexfem.io import write_json
     from hexfem.shopfiles import write_shop_files
 
-    fab = run.outputs["fabricate"]
-    shop = out / "fabrication"
+    stamp = {"fabricate_key": run.keys.get("fabricate", ""), "hexfem": hexfem.__version__}
+    manifest = shop / SHOP_MANIFEST
+    if run.cached.get("fabricate") and manifest.is_file():
+        try:
+            old = json.loads(manifest.read_text())
+            if all(old.get(k) == v for k, v in stamp.items()) and all((shop / f).is_file() for f in old["files"]):
+                log.info("report: shop files unchanged (fabricate %s)", stamp["fabricate_key"])
+                return old
+        except (ValueError, KeyError, TypeError):
+            pass  # unreadable manifest: write the files again
     shop.mkdir(exist_ok=True)
-    files = write_shop_files(fab, shop)
+    written = write_shop_files(run.outputs["fabricate"], shop)
+    write_json(manifest, stamp | written)
+    return written
+
+
+def _fabricate_section(run: Run, out: Path, view_size) -> Section:
+    from hexfem.fabricate import bill_of_materials
+
+    fab = run.outputs["fabricate"]
+    files = shop_files(run, out / "fabrication")
     figs = []
     name = "fig_edev.png"
     e_dev = np.nan_to_num(fab.e_dev) * 1e3

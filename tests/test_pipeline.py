@@ -75,10 +75,23 @@ def test_small_scene_end_to_end(small_run):
 
 def test_second_run_uses_the_cache(small_run):
     root, out, _ = small_run
+    shop = out / "fabrication"
+    manifest = json.loads((shop / "manifest.json").read_text())
+    assert manifest["files"] and all((shop / f).is_file() for f in manifest["files"])
+    mtimes = {f: (shop / f).stat().st_mtime_ns for f in manifest["files"]}
     proc = hexfem("run", str(root / "small.toml"), "-o", str(out))
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert all(stage["cached"] for stage in summary["stages"].values())
+    # the shop files of an unchanged fabrication are not written again
+    assert {f: (shop / f).stat().st_mtime_ns for f in manifest["files"]} == mtimes
+    assert "shop files unchanged" in proc.stderr
+    # a missing file, or --no-cache, writes them again
+    step = next(f for f in manifest["files"] if f.endswith(".step"))
+    (shop / step).unlink()
+    proc = hexfem("run", str(root / "small.toml"), "-o", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert (shop / step).is_file() and "shop files unchanged" not in proc.stderr
 
 
 def test_cache_key_changes_only_downstream():
