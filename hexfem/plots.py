@@ -128,11 +128,13 @@ def plot_speed_error(
 
 
 def plot_sequence(rows, path, *, title: str = "", quantities=("max_displacement_m", "max_von_mises_pa"),
-                  extrapolated: dict | None = None) -> Path:
+                  extrapolated: dict | None = None, bands: dict | None = None) -> Path:
     """Write a PNG of the quantities against the representative mesh size of a sequence.
 
     ``rows`` are :attr:`hexfem.fem.accuracy.TargetedAnalysis.rows` (keys 'h_m' and the
-    quantities); ``extrapolated`` maps quantity keys to Richardson values (dashed lines).
+    quantities); ``extrapolated`` maps quantity keys to Richardson values (dashed lines);
+    ``bands`` maps them to relative error estimates, drawn as a band of the finest value
+    times (1 +- estimate), so that an oscillation can be read against the estimate it gives.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -145,8 +147,16 @@ def plot_sequence(rows, path, *, title: str = "", quantities=("max_displacement_
     for ax, q in zip(axes, quantities):
         v = np.array([r[q] for r in rows], dtype=float)
         ax.semilogx(h, v, "o-", ms=5)
+        labelled = False
         if extrapolated and extrapolated.get(q) is not None:
             ax.axhline(extrapolated[q], ls="--", c="k", lw=0.8, label="Richardson")
+            labelled = True
+        e = (bands or {}).get(q)
+        if e is not None and np.isfinite(e):
+            ax.axhspan(v[-1] * (1 - e), v[-1] * (1 + e), color="tab:blue", alpha=0.12,
+                       label=f"finest ± estimate ({100 * e:.2g} %)")
+            labelled = True
+        if labelled:
             ax.legend(fontsize=7)
         ax.invert_xaxis()
         ax.set_xlabel("representative size sqrt(area / elements) [m]")

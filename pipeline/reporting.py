@@ -268,9 +268,12 @@ def _accuracy_section(run: Run, out: Path, view_size) -> Section | None:
         figs.append(Figure("fig_speed_error.png", "Speed against error of the mesh sequence; "
                            "star: the mesh the report uses"))
     plot_sequence(seq, out / "fig_sequence.png", title="Quantities against mesh size",
-                  extrapolated=est["extrapolated"])
+                  extrapolated=est["extrapolated"],
+                  bands={f"{k}_{u}": est["gci"].get(k) for k, u in (("max_displacement", "m"),
+                                                                   ("max_von_mises", "pa"))})
     figs.append(Figure("fig_sequence.png", "Largest displacement and von Mises stress against the "
-                       "representative mesh size; dashed: Richardson extrapolation"))
+                       "representative mesh size; dashed: Richardson extrapolation; band: the finest "
+                       "value ± its error estimate (GCI)"))
     header = ("mesh", "h [m]", "DOFs", "max displacement [mm]", "max von Mises [MPa]", "rim elements [mm]",
               "time [s]")
     rows = tuple((str(r["level"]), fmt(r["h_m"]), fmt(r["dofs"]), fmt(r["max_displacement_m"] * 1e3),

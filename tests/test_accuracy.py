@@ -470,6 +470,17 @@ def test_pareto_front_and_plots(tmp_path):
                         {"h_m": 0.05, "max_displacement_m": 1.1, "max_von_mises_pa": 2.1}], tmp_path / "seq.png",
                        extrapolated={"max_displacement_m": 1.12})
     assert p2.read_bytes()[:4] == b"\x89PNG"
+    # the error band: the finest value +- 5 % shaded (tab:blue at alpha 0.12 over white)
+    p3 = plot_sequence([{"h_m": 0.1, "max_displacement_m": 1.0, "max_von_mises_pa": 2.0},
+                        {"h_m": 0.05, "max_displacement_m": 1.1, "max_von_mises_pa": 2.1}], tmp_path / "band.png",
+                       bands={"max_von_mises_pa": 0.05, "max_displacement_m": float("inf")})
+    from PIL import Image
+
+    def shaded(path):
+        a = np.asarray(Image.open(path).convert("RGB"), dtype=float)
+        return int((np.abs(a - [226, 236, 245]).max(axis=2) < 8).sum())
+
+    assert shaded(p3) > 20_000 and shaded(p2) < 1_000  # (the line's anti-aliasing: ~150)
     with pytest.raises(InputError, match="error"):
         plot_speed_error([{"series": "a", "time_s": 1, "dofs": 1}], tmp_path / "x.png")
     assert not (tmp_path / "x.png").exists()
