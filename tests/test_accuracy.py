@@ -350,11 +350,15 @@ def test_adaptive_refines_where_the_stress_is(clamped_targeted):
     assert 0.45 * h_final < np.sqrt(area[centre]).mean() < 1.25 * h_final
 
 
-def test_targeted_failure_modes_and_input_errors():
+def _clamped_plate(t=0.01):
+    """The unit square of thickness t, clamped on its boundary, under 1 kPa."""
     mesh = square()
-    st = Structure.panels(mesh, thickness=0.01, material=MAT)
-    sup = [parse_support(mesh, "boundary:clamped")]
-    load = Loads(self_weight=False, pressure=1000.0)
+    st = Structure.panels(mesh, thickness=t, material=MAT)
+    return st, [parse_support(mesh, "boundary:clamped")], Loads(self_weight=False, pressure=1000.0)
+
+
+def test_targeted_failure_modes_and_input_errors():
+    st, sup, load = _clamped_plate()
     # (tol below the shell's model error (t/a)^2 = 1e-4 would pick the solid: ask for the shell)
     with pytest.raises(ConvergenceError, match=r"not reached: .*max_displacement .* \(tol 1e-06\)"):
         targeted_analysis(st, sup, load, tol=1e-6, model="shell", max_dofs=3000, on_fail="raise")
@@ -377,10 +381,7 @@ def test_stress_tol_is_a_separate_target():
     # The clamped plate's displacement meets a 5 % target on uniform meshes, while a
     # stress target of 1e-6 cannot be met within 40k DOFs: the failure names the stress and
     # its own tolerance, and the estimate records both tolerances.
-    mesh = square()
-    st = Structure.panels(mesh, thickness=0.01, material=MAT)
-    sup = [parse_support(mesh, "boundary:clamped")]
-    load = Loads(self_weight=False, pressure=1000.0)
+    st, sup, load = _clamped_plate()
     with pytest.warns(ConvergenceWarning, match=r"max_von_mises \S+ \(tol 1e-06\)"):
         ta = targeted_analysis(st, sup, load, tol=0.05, stress_tol=1e-6, model="shell", refine="uniform",
                                max_dofs=40_000)
@@ -443,7 +444,8 @@ def test_cli_tol_writes_the_estimate(tmp_path, capsys):
     assert e["tols"] == {"max_displacement": 0.05, "max_von_mises": 0.05}
     capsys.readouterr()
     for argv, word in ((["--model", "auto"], "--tol"), (["--tol", "1.5"], "below 1"),
-                       (["--stress-tol", "0.1"], "--stress-tol"), (["--tol", "0.05", "--stress-tol", "2"], "--stress-tol"),
+                       (["--stress-tol", "0.1"], "--stress-tol"),
+                       (["--tol", "0.05", "--stress-tol", "2"], "--stress-tol"),
                        (["--tol", "0.01", "--model", "solid", "--order", "1"], "order 2"),
                        (["--tol", "-1"], "--tol")):
         try:

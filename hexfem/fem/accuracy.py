@@ -510,8 +510,8 @@ def quantities(result: FemResult, singular: SingularSet) -> dict:
         element edges cross them), 'max_von_mises_all' (Pa, every node) and
         'max_von_mises_at' (m, where the largest stress outside the discs is) and 'rim_h'
         (m, the largest size of the elements crossing a disc's rim whose stress is within
-        ``RIM_HOT`` of the largest, 0 if none: the rims are resolved when it is at most the
-        radius).
+        ``RIM_HOT`` of the largest, 0 if none: the rims are resolved when it is at most
+        ``RIM_RESOLVED`` times the radius).
     """
     from .adapt import _corner_cells, stress_indicator, von_mises_nodal
 
@@ -982,7 +982,7 @@ def targeted_analysis(
             f"max_von_mises: {'meshes' if len(left_out) > 1 else 'mesh'} {', '.join(map(str, left_out))} left "
             f"out of the stress estimate: {'their' if len(left_out) > 1 else 'its'} elements across the rims "
             f"of the excluded discs (radius "
-            f"{singular.radius:.3g} m) are larger than the radius, so the rim, where the largest stress "
+            f"{singular.radius:.3g} m) are larger than half the radius, so the rim, where the largest stress "
             "outside the discs usually lies, is sampled from the singular field inside; refine the "
             "singular points further (a smaller mesh_size) or give a larger singular_radius"
         )

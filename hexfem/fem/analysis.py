@@ -158,9 +158,9 @@ def analyze(
         from .accuracy import targeted_analysis
 
         targeted = targeted_analysis(
-            structure, supports, loads, tol=tol, stress_tol=stress_tol, model=model, order=order if model == "solid" else None,
-            refine=refine, mesh_size=mesh_size, singular_radius=singular_radius, max_dofs=max_dofs,
-            solver=solver,
+            structure, supports, loads, tol=tol, stress_tol=stress_tol, model=model,
+            order=order if model == "solid" else None, refine=refine, mesh_size=mesh_size,
+            singular_radius=singular_radius, max_dofs=max_dofs, solver=solver,
         )
         res = targeted.result
         mesh_size = targeted.chosen["mesh_size_m"]

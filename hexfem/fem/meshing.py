@@ -248,9 +248,9 @@ def _graded_segments(mesh: PolyMesh, size_field, h: float, *, even: bool, sample
     middle), so that a geometric progression over each piece follows it (a single
     progression over an edge refined at both ends spaced it uniformly at its mean size, 7.7
     times the size asked at the ends on the unit square with 5 mm seeds at two corners); the
-    progression starts at the size asked at the piece's fine end (:func:`_progression`). Each piece gets the segments of the
-    integral of 1 / size over it (an even number when ``even``: blossom full-quad needs an
-    even count on every surface's boundary).
+    progression starts at the size asked at the piece's fine end (:func:`_progression`).
+    Each piece gets the segments of the integral of 1 / size over it (an even number when
+    ``even``: blossom full-quad needs an even count on every surface's boundary).
 
     Returns
     -------

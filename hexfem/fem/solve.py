@@ -23,8 +23,8 @@ BACKWARD_LIMIT = 1e-10
 #: f~ = D^-1 f, D = diag(K)^1/2) beyond which the system counts as singular: the solution
 #: would carry fewer than about two correct digits in double precision. The scaling takes
 #: out stiffness contrasts between parts (the unscaled |K| |x| / |f| grows with the contrast:
-#: 7.7e13 at a contrast of 1e6 on a cantilever whose scaled value is 1e9), so that only a
-#: (near) mechanism reaches it.
+#: on a cantilever of two parts, 1.1e13 / 1.1e15 at contrasts of 1e6 / 1e8 with a stiff root,
+#: whose scaled value stays 3.7e6), so that only a (near) mechanism reaches it.
 AMPLIFICATION_LIMIT = 1e14
 #: A factorisation failure names the stiffness contrast when diag(K) spans more than this
 #: (an ordinary shell spans 1e6 ... 1e8 between rotations and translations; a 1e6 contrast

@@ -170,7 +170,8 @@ def run(args: argparse.Namespace) -> int:
         structure, supports, loads, model=model, mesh_size=h, probes=probes,
         span_limit_ratio=args.span_limit, span=args.span, order=args.order, layers=args.layers,
         solver=args.solver,
-        tol=args.tol, stress_tol=args.stress_tol, refine=args.refine, max_dofs=args.max_dofs, singular_radius=args.singular_radius,
+        tol=args.tol, stress_tol=args.stress_tol, refine=args.refine, max_dofs=args.max_dofs,
+        singular_radius=args.singular_radius,
     )
     summary = dict(result.summary)
     summary["input"] = str(src)
@@ -178,7 +179,8 @@ def run(args: argparse.Namespace) -> int:
         "thickness_m": args.thickness, "material": material.to_dict(), "supports": specs,
         "loads": args.load or ["self-weight"], "model": model, "mesh_size_m": h,
         "order": args.order, "layers": args.layers, "span_limit_ratio": args.span_limit, "span_m": args.span,
-        "solver": args.solver, "tol": args.tol, "stress_tol": args.stress_tol, "refine": args.refine, "max_dofs": args.max_dofs,
+        "solver": args.solver, "tol": args.tol, "stress_tol": args.stress_tol, "refine": args.refine,
+        "max_dofs": args.max_dofs,
         "singular_radius_m": args.singular_radius,
     }
     summary["versions"] = versions()
