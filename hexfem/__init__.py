@@ -11,12 +11,13 @@ The stages, each a pure function returning a frozen result with its diagnostics:
 """
 
 from .errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError
-from .grid import HexNet, hexagon_net
-from .polymesh import PolyMesh
 
-# The stages load on first use, so that importing one module of hexfem (or starting the
-# command line) does not import every stage.
+# The stages (and the mesh types, which need scipy.sparse) load on first use, so that
+# importing one module of hexfem (or starting the command line) does not import every stage.
 _LAZY = {
+    "HexNet": "grid",
+    "hexagon_net": "grid",
+    "PolyMesh": "polymesh",
     "Fabrication": "fabricate",
     "fabricate": "fabricate",
     "FormFound": "formfind",
