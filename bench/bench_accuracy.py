@@ -41,18 +41,15 @@ from hexfem.errors import ConvergenceWarning  # noqa: E402
 from hexfem.fem import Loads, Structure, parse_support  # noqa: E402
 from hexfem.fem.accuracy import quantities, singular_set, targeted_analysis  # noqa: E402
 from hexfem.fem.cases import MC_SS, hard_ss, navier_mindlin_ss, square  # noqa: E402
+from hexfem.fem.compare import compare_models, mark_front, sequence_reference, wall_time  # noqa: E402
 from hexfem.fem.shell import solve_shell  # noqa: E402
 from hexfem.fem.solid import solve_solid  # noqa: E402
 from hexfem.materials import Material  # noqa: E402
-from hexfem.plots import pareto_front, plot_speed_error  # noqa: E402
+from hexfem.plots import plot_speed_error  # noqa: E402
 
 NU = 0.3
 MAT = Material("bench", 200e9, NU, 7800.0, 250e6)
 Q = 1000.0
-
-
-def _wall(res):
-    return float(sum(res.timings.get(k, 0.0) for k in ("mesh", "assemble", "solve", "post")))
 
 
 def _nearest(res, xyz):
@@ -60,36 +57,6 @@ def _nearest(res, xyz):
 
 
 # ---------------------------------------------------------------------- plates
-def shell_reference(ta, mesh, st, sup, loads, sing):
-    """Richardson limit of the targeted quantities: the graded sequence one level further.
-
-    The last two meshes of the sequence and one finer (so that the chosen mesh is measured
-    against finer meshes than its own estimate used); where the three do not converge
-    monotonically the finest value stands in. Returns (reference dict, estimates dict, DOFs).
-    """
-    from hexfem.fem.accuracy import grid_convergence, representative_size
-    from hexfem.fem.meshing import mesh_parts
-
-    h_ref, fld = ta.refined(1)
-    fine = solve_shell(st, sup, loads, surface=mesh_parts(mesh, mesh_size=h_ref, size_field=fld))
-    qf = quantities(fine, sing)
-    seq = ta.rows[-2:] + [{"h_m": representative_size(fine, st), "max_displacement_m": qf["max_displacement"],
-                           "max_von_mises_pa": qf["max_von_mises"]}]
-    ref, estimates = {}, {}
-    for k in ("max_displacement_m", "max_von_mises_pa"):
-        g = grid_convergence([r["h_m"] for r in seq], [r[k] for r in seq], theoretical_order=2)
-        estimates[k] = g.to_dict()
-        ref[k] = g.extrapolated if g.extrapolated is not None else seq[-1][k]
-    return ref, estimates, fine.dofs
-
-
-def mark_front(candidates):
-    """Set 'on_front' on every candidate (error against time)."""
-    front = pareto_front([r["time_s"] for r in candidates], [r["error"] for r in candidates])
-    for r, f in zip(candidates, front):
-        r["on_front"] = bool(f)
-
-
 def plate(a_over_t, *, quick, tol):
     a = 1.0
     t = a / a_over_t
@@ -111,7 +78,7 @@ def plate(a_over_t, *, quick, tol):
             s = res.point_data["von_mises_pa"][_nearest(res, [a / 2, a / 2, -t / 2])]
         q = quantities(res, sing)
         row = {"series": series, "model": model, "order": order, "mesh_size_m": mesh_size, "dofs": res.dofs,
-               "time_s": _wall(res), **{f"{k}_s": v for k, v in res.timings.items()},
+               "time_s": wall_time(res), **{f"{k}_s": v for k, v in res.timings.items()},
                "w_m": float(w), "sigma_pa": float(s), "error_w": abs(w / w_ref - 1),
                "error_sigma": abs(s / s_ref - 1), "max_displacement_m": q["max_displacement"],
                "max_von_mises_pa": q["max_von_mises"], **extra}
@@ -147,7 +114,7 @@ def plate(a_over_t, *, quick, tol):
     # plate's corners, where the twisting moment peaks: no closed form, the graded shell's
     # Richardson limit; the solids are measured against it too, their 3-D model difference
     # included)
-    ref, ref_est, ref_dofs = shell_reference(ta, mesh, st, sup_shell, loads, sing)
+    ref, ref_est, ref_dofs = sequence_reference(ta, st, sup_shell, loads, sing)
     for r in rows + [chosen]:
         r["error_max_displacement"] = abs(r["max_displacement_m"] / w_ref - 1)
         r["error_max_von_mises"] = abs(r["max_von_mises_pa"] / ref["max_von_mises_pa"] - 1)
@@ -184,78 +151,38 @@ def scene_problem():
 
 
 def pavilion(*, quick, tol):
-    mesh, st, sup, loads, specs = scene_problem()
+    _, st, sup, loads, specs = scene_problem()
     sing = singular_set(st, sup, loads)
-    runs = []
-
-    def record(series, res, model, order, h, **extra):
-        q = quantities(res, sing)
-        runs.append({"series": series, "model": model, "order": order, "mesh_size_m": h, "dofs": res.dofs,
-                     "time_s": _wall(res), "max_displacement_m": q["max_displacement"],
-                     "max_von_mises_pa": q["max_von_mises"], **extra})
-        print(f"  pavilion {series:30s} h={h:.4f} dofs={res.dofs:7d} time {runs[-1]['time_s']:6.2f} s"
-              f"  max|u| {1e3 * q['max_displacement']:.5f} mm  max VM {q['max_von_mises'] / 1e6:.5f} MPa")
-
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         ta = targeted_analysis(st, sup, loads, tol=tol, mesh_size=0.15, max_dofs=40_000 if quick else 400_000)
     seq_time = time.perf_counter() - t0
     for r in ta.rows:
-        runs.append({"series": "shell MITC4, graded (targeted)", "model": "shell", "order": 1,
-                     "mesh_size_m": r["mesh_size_m"], "dofs": r["dofs"], "time_s": r["total_s"],
-                     "max_displacement_m": r["max_displacement_m"], "max_von_mises_pa": r["max_von_mises_pa"],
-                     "level": r["level"]})
         print(f"  pavilion graded level {r['level']} dofs={r['dofs']:7d} time {r['total_s']:6.2f} s")
-    for h in [0.2, 0.1, 0.05] + ([] if quick else [0.025]):
-        record("shell MITC4, uniform", solve_shell(st, sup, loads, mesh_size=h), "shell", 1, h)
-    for h in [0.2, 0.1] if quick else [0.2, 0.1, 0.07]:
-        record("solid TetP2, uniform", solve_solid(st, sup, loads, mesh_size=h, order=2), "solid", 2, h)
-    # references: each model's Richardson extrapolation. Shell: the graded sequence continued
-    # one level beyond the chosen mesh (shell_reference); solid: its three meshes.
-    from hexfem.fem.accuracy import grid_convergence
-
-    est = ta.error_estimate()
-    shell_ref, ref_estimates, ref_dofs = shell_reference(ta, mesh, st, sup, loads, sing)
+    # the shell's reference: the graded sequence continued one level beyond the chosen mesh
+    shell_ref, ref_estimates, ref_dofs = sequence_reference(ta, st, sup, loads, sing)
     print(f"  pavilion reference level dofs={ref_dofs:7d}")
-    ref = {"shell": shell_ref}
-    solid = [r for r in runs if r["model"] == "solid"]
-    ref["solid"] = {}
-    for k in ("max_displacement_m", "max_von_mises_pa"):
-        if len(solid) >= 3:
-            g = grid_convergence([r["mesh_size_m"] for r in solid], [r[k] for r in solid], theoretical_order=2)
-            ref["solid"][k] = g.extrapolated if g.extrapolated is not None else solid[-1][k]
-        else:
-            ref["solid"][k] = solid[-1][k]  # quick: finest solid
-    for r in runs:
-        rr = ref[r["model"]]
-        r["error_displacement"] = abs(r["max_displacement_m"] / rr["max_displacement_m"] - 1)
-        r["error_von_mises"] = abs(r["max_von_mises_pa"] / rr["max_von_mises_pa"] - 1)
-        r["error"] = max(r["error_displacement"], r["error_von_mises"])
-    level = ta.rows[-1]["level"]
-    chosen = next(r for r in runs if r.get("level") == level)
-    chosen = dict(chosen) | {"series": "chosen", "sequence_time_s": seq_time}
-    # the front of the alternative settings (uniform shells, solids) and the chosen one; the
-    # coarser meshes of the chosen sequence are plotted but not alternatives: their errors are
-    # only known once the finer meshes of the sequence are solved
-    for r in runs:
-        r["in_sequence"] = "level" in r
-    mark_front([r for r in runs if not r["in_sequence"]] + [chosen])
+    cmp = compare_models(st, sup, loads, ta, reference=shell_ref, singular=sing,
+                         shell_sizes=[0.2, 0.1, 0.05] + ([] if quick else [0.025]),
+                         solid_sizes=[0.2, 0.1] if quick else [0.2, 0.1, 0.07], progress=print)
+    est = ta.error_estimate()
     return {
         "structure": "the default pavilion scene (pipeline/scenes/pavilion.toml): form-found, planarized "
                      "hexagon_net(12), its panels, material, supports and loads",
         "supports": specs,
-        "references": ref,
+        "references": cmp.references,
         "reference_sequence": ref_estimates,
         "reference_dofs": ref_dofs,
         "reference_note": "each model against its own Richardson extrapolation (discretisation error); the "
                           "shell and solid limits differ by the model error",
-        "model_difference": {k: ref["solid"][k] / ref["shell"][k] - 1 for k in ref["shell"]},
+        "model_difference": cmp.model_difference,
         "excluded": sing.summary() | {"points_m": len(sing.points)},
-        "rows": runs,
-        "chosen": chosen | {"tol": tol, "estimate": {k: est[k] for k in ("max_displacement_rel", "max_von_mises_rel",
-                                                                          "observed_order", "tol_met", "notes")},
-                            "chosen_setting": ta.chosen},
+        "rows": cmp.rows,
+        "chosen": cmp.chosen | {"sequence_time_s": seq_time, "tol": tol,
+                                "estimate": {k: est[k] for k in ("max_displacement_rel", "max_von_mises_rel",
+                                                                 "observed_order", "tol_met", "notes")},
+                                "chosen_setting": ta.chosen},
     }
 
 

@@ -76,7 +76,8 @@ def plot_speed_error(
     Parameters
     ----------
     rows : sequence of dict
-        Keys 'series', 'time_s', 'dofs', 'error' (relative error, positive).
+        Keys 'series', 'time_s', 'dofs', 'error' (relative error, positive); rows with a
+        true 'in_sequence' are drawn but left out of the Pareto front.
     path : path-like
         The PNG to write (atomically).
     chosen : dict, optional
@@ -106,10 +107,13 @@ def plot_speed_error(
             sel.sort(key=lambda i: rows[i]["dofs"])
             ax.loglog(x_all[sel], np.maximum(err[sel], floor), marker=_MARKERS[k % len(_MARKERS)], ms=5,
                       lw=1.0, label=name)
-        xs, es = x_all, err
-        if chosen is not None:  # the chosen setting competes for the front too
-            xs = np.append(x_all, float(chosen[xkey]))
-            es = np.append(err, abs(float(chosen["error"])))
+        # rows marked 'in_sequence' (the coarser meshes of the chosen sequence) are drawn but
+        # do not compete for the front; the chosen setting does
+        rank = np.array([not r.get("in_sequence", False) for r in rows], dtype=bool)
+        xs, es = x_all[rank], err[rank]
+        if chosen is not None:
+            xs = np.append(xs, float(chosen[xkey]))
+            es = np.append(es, abs(float(chosen["error"])))
         fi = np.flatnonzero(pareto_front(xs, es))
         fi = fi[np.argsort(xs[fi])]
         if fi.size:

@@ -301,6 +301,42 @@ def _accuracy_section(run: Run, out: Path, view_size) -> Section | None:
     return Section("Accuracy: speed against error", text=text, tables=tables, figures=tuple(figs))
 
 
+def _compare_section(run: Run, out: Path, view_size) -> Section | None:
+    """The alternative models beside the chosen sequence: error against time, plot and table."""
+    cmp = run.outputs.get("compare")
+    if cmp is None:
+        return None
+    from hexfem.plots import plot_speed_error
+
+    c = cmp.chosen
+    plot_speed_error(cmp.rows, out / "fig_models.png", tol=run.outputs["fem"].summary["error_estimate"]["tol"],
+                     chosen={"time_s": c["time_s"], "dofs": c["dofs"], "error": c["error"], "label": "chosen"},
+                     title="Models: error of the largest displacement and stress against time",
+                     error_label="relative error (larger of the two)")
+    header = ("model", "mesh size [m]", "DOFs", "time [s]", "error: displacement", "error: stress", "on the front")
+    rows = tuple((r["series"] + (f" (mesh {r['level']})" if r["in_sequence"] else ""), fmt(r["mesh_size_m"]),
+                  fmt(r["dofs"]), fmt(r["time_s"]), f"{fmt(100 * r['error_max_displacement'])} %",
+                  f"{fmt(100 * r['error_max_von_mises'])} %",
+                  "-" if r["in_sequence"] else ("yes" if r["on_front"] else "no"))
+                 for r in cmp.rows + [c])
+    diff = cmp.model_difference
+    text = ("Uniform flat shells (MITC4) and quadratic tetrahedra (TetP2, one layer through the thickness) "
+            "on the same problem beside the chosen graded shell sequence. Each model's error is taken against "
+            "its own limit, the discretisation error a tolerance controls (the shell's: the chosen sequence "
+            "continued one graded mesh further; the solid's: the extrapolation of its meshes where they "
+            "converge). The front of error against time is taken over the alternatives and the "
+            "chosen mesh; the coarser meshes of the chosen sequence are listed, not ranked (their errors are "
+            "known only once the finer ones are solved). "
+            + "".join(f"The solid's limit of the {_SHORT[k.rsplit('_', 1)[0]]} differs from the shell's by "
+                      f"{fmt(100 * v)} % (the model error). " for k, v in diff.items())
+            + "".join(f"The solid's {_SHORT[k.rsplit('_', 1)[0]]} does not converge on its meshes: its errors are "
+                      "taken against the shell's limit. " for k in cmp.references.get("solid", {}) if k not in diff)
+            + f"The chosen mesh is {'on' if c['on_front'] else 'not on'} the front.")
+    return Section("Models: speed against error", text=text, tables=(("runs", header, rows),),
+                   figures=(Figure("fig_models.png", "Error against wall time and DOFs for each model; "
+                                   "star: the chosen mesh"),))
+
+
 def _joint_section(run: Run, out: Path, view_size) -> Section | None:
     """The detailed sub-model of the most stressed joint region."""
     joint = run.outputs["joint"]
@@ -419,6 +455,7 @@ SECTION_BUILDERS = (
     ("fabricate", _fabricate_section),
     ("fem", _fem_section),
     ("fem", _accuracy_section),
+    ("compare", _compare_section),
     ("joint", _joint_section),
 )
 

@@ -71,6 +71,8 @@ class AnalysisSection:
                     "stress, estimated from a mesh sequence (0: one analysis at mesh_size)", lo=0.0, hi=0.5)
     stress_tol: float = _f(0.0, "with tol: a separate target for the largest von Mises stress "
                            "(0: the same as tol)", lo=0.0, hi=0.5)
+    compare_models: bool = _f(False, "with tol: run uniform shells and quadratic tetrahedra beside the "
+                              "chosen sequence and report their speed against error")
 
 
 @dataclass(frozen=True)
@@ -193,6 +195,9 @@ def scene_from_dict(data: dict, *, source: str | None = None) -> Scene:
     scene = Scene(name=name, description=desc, source=source, **sections)
     if scene.grid.n % 3:
         raise InputError(f"{origin}: grid.n must be a multiple of 3, got {scene.grid.n}")
+    if scene.analysis.compare_models and scene.analysis.tol == 0:
+        raise InputError(f"{origin}: analysis.compare_models needs analysis.tol > 0 (the accuracy-targeted "
+                         "sequence the models are compared with); set analysis.tol or remove compare_models")
     if scene.analysis.stress_tol > 0 and scene.analysis.tol == 0:
         raise InputError(f"{origin}: analysis.stress_tol = {scene.analysis.stress_tol} needs analysis.tol > 0 "
                          "(an accuracy-targeted analysis); set analysis.tol or remove stress_tol")

@@ -90,7 +90,10 @@ def _fabricate(p: dict, inputs: dict):
 
 # ---------------------------------------------------------------------- fem
 def _fem_params(scene: Scene) -> dict:
+    # the global analysis's own parameters (the joint check and the model comparison are
+    # stages of their own: asking for them does not re-run the analysis)
     p = dataclasses.asdict(scene.analysis)
+    del p["joint_check"], p["compare_models"]
     p["panel_thickness"] = scene.fabricate.panel_thickness
     p["panel_material"] = scene.fabricate.panel_material
     return p
@@ -145,6 +148,21 @@ def _joint(p: dict, inputs: dict):
         return {"skipped": str(exc)}
 
 
+# ---------------------------------------------------------------------- model comparison
+def _compare_params(scene: Scene) -> dict:
+    return _fem_params(scene) | {"compare_models": scene.analysis.compare_models}
+
+
+def _compare(p: dict, inputs: dict):
+    """Uniform shells and quadratic tetrahedra beside the chosen sequence (None unless asked)."""
+    if not p["compare_models"]:
+        return None
+    from hexfem.fem.compare import compare_models
+
+    structure, supports, loads = fem_problem(p, inputs["grid"], inputs["planarize"].mesh)
+    return compare_models(structure, supports, loads, inputs["fem"].targeted, progress=log.info)
+
+
 def pipeline_stages() -> list[Stage]:
     """The stages in dependency order."""
     return [
@@ -154,4 +172,5 @@ def pipeline_stages() -> list[Stage]:
         Stage("fabricate", ("planarize",), _section("fabricate"), _fabricate),
         Stage("fem", ("grid", "planarize"), _fem_params, _fem),
         Stage("joint", ("grid", "planarize", "fabricate", "fem"), _joint_params, _joint),
+        Stage("compare", ("grid", "planarize", "fem"), _compare_params, _compare),
     ]

@@ -23,8 +23,10 @@ n = 6
 side = 3.0
 [analysis]
 mesh_size = 0.3
+supports = ["corner-edges:clamped"]
 tol = 0.1
 joint_check = true
+compare_models = true
 [report]
 image_size = [400, 300]
 """
@@ -57,7 +59,7 @@ def test_small_scene_end_to_end(small_run):
     html = (out / "report.html").read_text()
     for heading in ("Summary", "Scene parameters", "Hexagon net", "Form finding", "Planarization",
                     "Fabrication", "Structural check (FEM)", "Accuracy: speed against error",
-                    "Joint check (sub-model)",
+                    "Models: speed against error", "Joint check (sub-model)",
                     "Timings", "Provenance"):
         assert f">{heading}</h2>" in html
     for src in [line.split('src="')[1].split('"')[0] for line in html.splitlines() if 'src="' in line]:
@@ -136,6 +138,7 @@ def test_run_stages_in_memory():
         ('[grid]\nn = 9\n', "name must be"),
         ('name = "x"\n[grid\n', "not valid TOML"),
         ('name = "x"\n[analysis]\nstress_tol = 0.1\n', "analysis.stress_tol = 0.1 needs analysis.tol > 0"),
+        ('name = "x"\n[analysis]\ncompare_models = true\n', "analysis.compare_models needs analysis.tol > 0"),
         ('name = "x"\n[analysis]\ntol = 0.02\nstress_tol = 0.9\n', "analysis.stress_tol must be <= 0.5"),
     ],
 )

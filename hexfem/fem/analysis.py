@@ -32,10 +32,14 @@ class Analysis:
         Fields of the model that ran.
     summary : dict
         The figures of ``results.json`` (JSON-ready).
+    targeted : TargetedAnalysis or None
+        The mesh sequence behind an accuracy-targeted analysis (its size field, for a mesh
+        beyond it), None for one analysis at a given mesh size.
     """
 
     result: FemResult
     summary: dict = field(default_factory=dict)
+    targeted: object = None
 
     @property
     def ok(self) -> bool:
@@ -231,7 +235,7 @@ def analyze(
         "utilisation %.3f, equilibrium error %.2g",
         res.model, defl, ratio, limit, res.von_mises_max / 1e6, res.utilisation_max, eq,
     )
-    return Analysis(result=res, summary=summary)
+    return Analysis(result=res, summary=summary, targeted=targeted)
 
 
 def _positive(name, value) -> float:
