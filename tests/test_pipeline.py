@@ -120,6 +120,15 @@ def test_wall_height_reruns_fabrication_onwards_only():
     assert {"formfind", "planarize", "fabricate", "fem"} <= {n for n in base if base[n] != thicker[n]}
 
 
+def test_joint_check_and_model_comparison_do_not_rerun_the_analysis():
+    scene = scene_from_dict({"name": "a", "grid": {"n": 9}, "analysis": {"tol": 0.05}})
+    stages = pipeline_stages()
+    base = stage_keys(stages, scene)
+    for key, stage in (("analysis.joint_check", "joint"), ("analysis.compare_models", "compare")):
+        changed = stage_keys(stages, scene.replace(key, True))
+        assert {name for name in base if base[name] != changed[name]} == {stage}
+
+
 def test_run_stages_in_memory():
     scene = scene_from_dict({"name": "a", "grid": {"n": 9}})
     run = run_stages(pipeline_stages(), scene, cache_dir=None, progress=lambda s: None)
