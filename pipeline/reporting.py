@@ -237,6 +237,14 @@ def _fem_section(run: Run, out: Path, view_size) -> Section:
                    f"and self-weight; fields in {vtu} for ParaView.")
 
 
+#: The timed phases of a solve, reported apart in the accuracy tables.
+_PHASE_HEADER = "mesh / assembly / solve [s]"
+
+
+def _phases(row: dict) -> str:
+    return " / ".join(f"{row[f'{k}_s']:.2f}" for k in ("mesh", "assemble", "solve"))
+
+
 #: Short names of the accuracy quantities in the summary table.
 _SHORT = {"max_displacement": "displacement", "max_von_mises": "stress"}
 
@@ -275,9 +283,10 @@ def _accuracy_section(run: Run, out: Path, view_size) -> Section | None:
                        "representative mesh size; dashed: Richardson extrapolation; band: the finest "
                        "value ± its error estimate (GCI)"))
     header = ("mesh", "h [m]", "DOFs", "max displacement [mm]", "max von Mises [MPa]", "rim elements [mm]",
-              "time [s]")
+              _PHASE_HEADER, "total [s]")
     rows = tuple((str(r["level"]), fmt(r["h_m"]), fmt(r["dofs"]), fmt(r["max_displacement_m"] * 1e3),
-                  fmt(r["max_von_mises_pa"] / 1e6), fmt(r["rim_h_m"] * 1e3), fmt(r["total_s"])) for r in seq)
+                  fmt(r["max_von_mises_pa"] / 1e6), fmt(r["rim_h_m"] * 1e3), _phases(r), fmt(r["total_s"]))
+                 for r in seq)
     q = est["quantities"]
     est_rows = tuple((name.replace("_", " "), str(len(v["values"])), fmt(v["safety_factor"]),
                       fmt(v["observed_order"]), fmt(v["theoretical_order"]),
@@ -313,9 +322,10 @@ def _compare_section(run: Run, out: Path, view_size) -> Section | None:
                      chosen={"time_s": c["time_s"], "dofs": c["dofs"], "error": c["error"], "label": "chosen"},
                      title="Models: error of the largest displacement and stress against time",
                      error_label="relative error (larger of the two)")
-    header = ("model", "mesh size [m]", "DOFs", "time [s]", "error: displacement", "error: stress", "on the front")
+    header = ("model", "mesh size [m]", "DOFs", _PHASE_HEADER, "total [s]", "error: displacement", "error: stress",
+              "on the front")
     rows = tuple((r["series"] + (f" (mesh {r['level']})" if r["in_sequence"] else ""), fmt(r["mesh_size_m"]),
-                  fmt(r["dofs"]), fmt(r["time_s"]), f"{fmt(100 * r['error_max_displacement'])} %",
+                  fmt(r["dofs"]), _phases(r), fmt(r["time_s"]), f"{fmt(100 * r['error_max_displacement'])} %",
                   f"{fmt(100 * r['error_max_von_mises'])} %",
                   "-" if r["in_sequence"] else ("yes" if r["on_front"] else "no"))
                  for r in cmp.rows + [c])

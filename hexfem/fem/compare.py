@@ -25,6 +25,8 @@ from .accuracy import QUANTITIES, SingularSet, grid_convergence, quantities, sin
 __all__ = ["ModelComparison", "compare_models", "mark_front", "sequence_reference", "wall_time"]
 
 _KEYS = tuple(f"{name}_{unit}" for name, unit in QUANTITIES.items())
+#: The timed phases of a solve (FemResult.timings), each reported apart.
+_PHASES = ("mesh", "assemble", "solve", "post")
 
 
 @dataclass(frozen=True, eq=False)
@@ -34,7 +36,8 @@ class ModelComparison:
     Attributes
     ----------
     rows : list of dict
-        One per run: 'series', 'model', 'order', 'mesh_size_m', 'dofs', 'time_s', the
+        One per run: 'series', 'model', 'order', 'mesh_size_m', 'dofs', 'time_s' (and its
+        phases 'mesh_s', 'assemble_s', 'solve_s', 'post_s'), the
         quantities, 'error_max_displacement', 'error_max_von_mises', 'error' (the larger),
         'in_sequence' (a mesh of the chosen sequence) and 'on_front'.
     chosen : dict
@@ -59,7 +62,7 @@ class ModelComparison:
 
 def wall_time(result) -> float:
     """Mesh + assembly + solve + recovery time of a FemResult in s."""
-    return float(sum(result.timings.get(k, 0.0) for k in ("mesh", "assemble", "solve", "post")))
+    return float(sum(result.timings.get(k, 0.0) for k in _PHASES))
 
 
 def mark_front(rows) -> None:
@@ -172,7 +175,8 @@ def compare_models(
     def record(series, model, order, h, res):
         q = quantities(res, singular)
         row = {"series": series, "model": model, "order": order, "mesh_size_m": float(h), "dofs": int(res.dofs),
-               "time_s": wall_time(res), "h_m": representative_size(res, structure),
+               "time_s": wall_time(res), **{f"{k}_s": float(res.timings.get(k, 0.0)) for k in _PHASES},
+               "h_m": representative_size(res, structure),
                "max_displacement_m": q["max_displacement"], "max_von_mises_pa": q["max_von_mises"],
                "in_sequence": False}
         rows.append(row)
@@ -181,6 +185,7 @@ def compare_models(
     for r in sequence:
         rows.append({"series": "shell MITC4, graded (targeted)", "model": "shell", "order": 1,
                      "mesh_size_m": r["mesh_size_m"], "dofs": int(r["dofs"]), "time_s": float(r["total_s"]),
+                     **{f"{k}_s": float(r[f"{k}_s"]) for k in _PHASES},
                      "h_m": r["h_m"], **{k: r[k] for k in _KEYS}, "level": r["level"], "in_sequence": True})
     for h in shell_sizes:
         record("shell MITC4, uniform", "shell", 1, h, solve_shell(structure, supports, loads, mesh_size=h))
