@@ -663,7 +663,9 @@ def run_sweep(
     cache_dir : path, True or None
         Stage cache shared with ``hexfem run`` (True: ``out_dir/cache``; None: no cache).
     stages : list of Stage, optional
-        The pipeline (default ``pipeline_stages()``), in dependency order.
+        The pipeline, in dependency order (default ``pipeline_stages()`` without the model
+        comparison: a sweep compares designs, and the comparison would add its runs, ~28 s on
+        the pavilion, to every variant of a scene that asks for it).
     retry_failed : bool
         Re-run variants recorded as failed (finished variants are otherwise skipped).
     reports : bool
@@ -677,7 +679,7 @@ def run_sweep(
     if cache_dir is True:
         cache_dir = out_dir / "cache"
     cache = str(Path(cache_dir).resolve()) if cache_dir else None
-    stages = list(stages) if stages is not None else pipeline_stages()
+    stages = list(stages) if stages is not None else [s for s in pipeline_stages() if s.name != "compare"]
     records: dict[str, dict] = {}
     todo = []
     for v in spec.variants:
