@@ -124,6 +124,30 @@ class ThinSolidMesh:
     junctions: "Junctions | None" = None
 
 
+def gmsh_triangles(gmsh, faces, *, where: str | None = None):
+    """The nodes and the triangles of surfaces ``f + 1`` for ``f`` in ``faces`` of a meshed model.
+
+    Returns ``(points (N, 3), index (max tag + 1,) gmsh node tag -> row of points, triangles,
+    part)``: per face, its (T_f, 3) triangles as rows of points and (T_f,) the face. Raises
+    InputError naming ``where`` (default "on face f") for any other element type.
+    """
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    tags = np.asarray(tags, dtype=np.int64)
+    index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
+    index[tags] = np.arange(tags.size)
+    points = np.asarray(coords, dtype=float).reshape(-1, 3)
+    tris, part = [], []
+    for f in faces:
+        types, _, nodes = gmsh.model.mesh.getElements(2, int(f) + 1)
+        for t, n in zip(types, nodes):
+            if t != 2:
+                raise InputError(f"gmsh returned element type {t} {where or f'on face {f}'}; expected triangles")
+            tri = index[np.asarray(n, dtype=np.int64).reshape(-1, 3)]
+            tris.append(tri)
+            part.append(np.full(len(tri), f, dtype=np.int64))
+    return points, index, tris, part
+
+
 def mesh_mid_surface(mesh: PolyMesh, *, mesh_size: float, faces: np.ndarray | None = None) -> MidSurface:
     """Triangulate planar faces with gmsh; faces sharing an edge share its nodes.
 
@@ -171,20 +195,7 @@ def mesh_mid_surface(mesh: PolyMesh, *, mesh_size: float, faces: np.ndarray | No
         gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
         gmsh.option.setNumber("Mesh.Algorithm", 6)
         gmsh.model.mesh.generate(2)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        tags = np.asarray(tags, dtype=np.int64)
-        index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
-        index[tags] = np.arange(tags.size)
-        points = np.asarray(coords, dtype=float).reshape(-1, 3)
-        tris, part = [], []
-        for f in faces:
-            types, _, nodes = gmsh.model.mesh.getElements(2, int(f) + 1)
-            for t, n in zip(types, nodes):
-                if t != 2:
-                    raise InputError(f"gmsh returned element type {t} on face {f}; expected triangles")
-                tri = index[np.asarray(n, dtype=np.int64).reshape(-1, 3)]
-                tris.append(tri)
-                part.append(np.full(len(tri), f, dtype=np.int64))
+        points, index, tris, part = gmsh_triangles(gmsh, faces)
         vertex_node = np.full(mesh.n_vertices, -1, dtype=np.int64)
         for v in used_vertices:
             n = gmsh.model.mesh.getNodes(0, int(v) + 1)[0]

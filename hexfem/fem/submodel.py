@@ -187,7 +187,7 @@ def _sector_pieces(mesh: PolyMesh, v: int, radius: float, arc_step: float):
 
 def _mesh_pieces(pieces: PolyMesh, *, mesh_size: float, holes):
     """gmsh triangles of the pieces' mid-surfaces (with circular holes) as a MidSurface."""
-    from .solid_mesh import MidSurface
+    from .solid_mesh import MidSurface, gmsh_triangles
 
     hole_c, hole_r, hole_f = holes
     with gmsh_session() as gmsh:
@@ -237,19 +237,7 @@ def _mesh_pieces(pieces: PolyMesh, *, mesh_size: float, holes):
             gmsh.model.mesh.generate(2)
         except Exception as exc:  # gmsh raises bare Exception
             raise InputError(f"gmsh could not mesh the joint region: {exc}") from None
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
-        index[tags.astype(np.int64)] = np.arange(len(tags))
-        points = np.asarray(coords, float).reshape(-1, 3)
-        tris, part = [], []
-        for f in range(pieces.n_faces):
-            types, _, nodes = gmsh.model.mesh.getElements(2, f + 1)
-            for t, nn in zip(types, nodes):
-                if t != 2:
-                    raise InputError(f"gmsh returned element type {t} in the joint region; expected triangles")
-                tri = index[np.asarray(nn, dtype=np.int64).reshape(-1, 3)]
-                tris.append(tri)
-                part.append(np.full(len(tri), f, dtype=np.int64))
+        points, _, tris, part = gmsh_triangles(gmsh, range(pieces.n_faces), where="in the joint region")
     triangles = np.concatenate(tris)
     part = np.concatenate(part)
     used = np.unique(triangles)
