@@ -976,7 +976,8 @@ def targeted_analysis(
                 f"{e.theoretical_order:g}: a singular point controls the convergence; the estimate "
                 "assumes the observed order persists on finer meshes"
             )
-    left_out = [r["level"] for r in rows if r not in rim_resolved(rows, singular)]
+    resolved = {r["level"] for r in rim_resolved(rows, singular)}
+    left_out = [r["level"] for r in rows if r["level"] not in resolved]
     if left_out:
         notes.append(
             f"max_von_mises: {'meshes' if len(left_out) > 1 else 'mesh'} {', '.join(map(str, left_out))} left "

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 
 from ..errors import InputError
-from .accuracy import QUANTITIES, SingularSet, grid_convergence, quantities, singular_set
+from .accuracy import QUANTITIES, SingularSet, grid_convergence, quantities
 
 __all__ = ["ModelComparison", "compare_models", "mark_front", "sequence_reference", "wall_time"]
 
@@ -109,7 +109,7 @@ def sequence_reference(targeted, structure, supports, loads, singular=None):
     from .meshing import mesh_parts
     from .shell import solve_shell
 
-    singular = singular_set(structure, supports, loads) if singular is None else singular
+    singular = targeted.singular if singular is None else singular
     h_ref, fld = targeted.refined(1)
     fine = solve_shell(structure, supports, loads, surface=mesh_parts(structure.mesh, mesh_size=h_ref, size_field=fld))
     q = quantities(fine, singular)
@@ -147,8 +147,7 @@ def compare_models(
         The shell's reference values ('max_displacement_m', 'max_von_mises_pa'); default
         :func:`sequence_reference` (one graded mesh beyond the chosen one).
     singular : SingularSet, optional
-        The excluded discs (default :func:`hexfem.fem.accuracy.singular_set` of the problem,
-        as the targeted analysis takes them).
+        The excluded discs (default the targeted analysis's own, ``targeted.singular``).
     shell_sizes, solid_sizes, linear_solid_sizes : sequences of float
         Element sizes in m of the uniform flat shells (MITC4), quadratic tetrahedra (TetP2,
         one layer) and linear tetrahedra (TetP1, two layers) to run; by default 1, 1/2, 1/4
@@ -165,7 +164,7 @@ def compare_models(
     sequence = [dict(r) for r in targeted.rows]
     if not sequence:
         raise InputError("compare_models needs an accuracy-targeted sequence with its meshes")
-    singular = singular_set(structure, supports, loads) if singular is None else singular
+    singular = targeted.singular if singular is None else singular
     h0 = default_start_size(structure)
     shell_sizes = [h0, h0 / 2, h0 / 4, h0 / 8] if shell_sizes is None else list(shell_sizes)
     solid_sizes = [h0, h0 / 2, 0.35 * h0] if solid_sizes is None else list(solid_sizes)

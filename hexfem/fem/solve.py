@@ -202,8 +202,8 @@ def solve_spd(
     dt = time.perf_counter() - t0
     if np.all(np.isfinite(x)):
         amplification = knorm * float(np.abs(x).max()) / finf
-        Ks = sp.diags(1.0 / dsc) @ K @ sp.diags(1.0 / dsc)
-        scaled = (float(abs(Ks).sum(axis=1).max()) * float(np.abs(dsc * x).max())
+        # row sums of |D^-1 K D^-1| without forming it: (|K| D^-1 1) / D
+        scaled = (float((abs(K) @ (1.0 / dsc) / dsc).max()) * float(np.abs(dsc * x).max())
                   / max(float(np.abs(f / dsc).max()), 1e-300))
     else:
         amplification = scaled = np.inf
