@@ -45,7 +45,7 @@ from hexfem.fem.compare import compare_models, mark_front, sequence_reference, w
 from hexfem.fem.shell import solve_shell  # noqa: E402
 from hexfem.fem.solid import solve_solid  # noqa: E402
 from hexfem.materials import Material  # noqa: E402
-from hexfem.plots import plot_speed_error  # noqa: E402
+from hexfem.report.plots import plot_speed_error  # noqa: E402
 
 NU = 0.3
 MAT = Material("bench", 200e9, NU, 7800.0, 250e6)

@@ -34,8 +34,8 @@ from common import write_results  # noqa: E402
 from nets import tangent_net  # noqa: E402  (the sphere net the fabrication tests use)
 
 from hexfem.errors import GeometryWarning  # noqa: E402
-from hexfem.fabricate import fabricate  # noqa: E402
-from hexfem.shopfiles import write_bom, write_dxf_sheets, write_joint_stls, write_step  # noqa: E402
+from hexfem.fabrication import fabricate  # noqa: E402
+from hexfem.fabrication.shopfiles import write_bom, write_dxf_sheets, write_joint_stls, write_step  # noqa: E402
 
 
 def edev_loops(mesh, normals, h):

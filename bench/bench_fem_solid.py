@@ -30,7 +30,7 @@ from common import write_results  # noqa: E402
 from hexfem.fem import Loads, Structure, parse_support  # noqa: E402
 from hexfem.fem.cases import WC_SS, WC_SS_SHEAR, planar_dome, square, with_edge_walls  # noqa: E402
 from hexfem.fem.solid import assemble_elasticity, solve_solid  # noqa: E402
-from hexfem.io import to_jsonable  # noqa: E402
+from hexfem.files import to_jsonable  # noqa: E402
 from hexfem.materials import Material, get_material  # noqa: E402
 
 NU = 0.3

@@ -29,8 +29,8 @@ import numpy as np  # noqa: E402
 from common import growth_exponent, write_results  # noqa: E402
 
 from hexfem import hexagon_net  # noqa: E402
-from hexfem.formfind import form_find, negative_modes  # noqa: E402
-from hexfem.springs import spring_energy  # noqa: E402
+from hexfem.formfinding import form_find, negative_modes  # noqa: E402
+from hexfem.formfinding.springs import spring_energy  # noqa: E402
 
 METHODS = ("newton", "dr", "rk4")
 

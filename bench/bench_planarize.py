@@ -6,7 +6,7 @@ like form-found shells) it runs, in this process:
 - ``planarize`` (augmented Lagrangian, Newton inner steps), recording planarity after every
   iteration: the time to reach 1e-6 and 1e-9 (relative to the mean edge) and the closeness;
 - the plain local-global iteration (fit planes, then global least squares) of
-  :func:`hexfem.planarize.local_global`, with a fixed planarity weight (kappa = 1e4) and
+  :func:`hexfem.planarization.local_global`, with a fixed planarity weight (kappa = 1e4) and
   with a growing one (kappa = 1, x1.5 per iteration): time to reach 1e-6 (None if never,
   within the iteration / time cap) and its closeness, as a ratio to planarize's optimum.
 
@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hexfem import GeometryWarning, hexagon_net  # noqa: E402
-from hexfem.planarize import local_global, planarize  # noqa: E402
+from hexfem.planarization import local_global, planarize  # noqa: E402
 
 TARGET = 1e-6
 

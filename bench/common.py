@@ -33,7 +33,7 @@ def growth_exponent(x, y) -> float:
 
 
 def write_results(name: str, data: dict) -> Path:
-    from hexfem.io import write_json
+    from hexfem.files import write_json
     from pipeline.common import versions
 
     data = {"benchmark": name, "machine": platform.machine(), "versions": versions(), **data}

@@ -8,43 +8,40 @@ The stages, each a pure function returning a frozen result with its diagnostics:
     fab = fabricate(flat.mesh, wall_height=0.1)              # walls, e_dev, joints, holes
     check = analyze(Structure.panels(flat.mesh, thickness=0.012, material=get_material("plywood")),
                     [parse_support(flat.mesh, "corner-edges:clamped")], Loads(), tol=0.02)
+
+One subpackage per stage, imports pointing down the pipeline: ``net`` (meshes, the hexagon
+grid, selectors, mesh files) <- ``formfinding`` <- ``planarization`` <- ``fabrication`` <-
+``fem`` <- ``report``. Beside them the shared ground: ``errors``, ``validation``, ``arrays``,
+``files`` (atomic output, JSON), ``linalg`` (the sparse direct solver), ``gmsh_session``,
+``pareto``, ``units`` and ``materials``.
 """
 
+from ._lazy import lazy_exports
 from .errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError
 
 # The stages (and the mesh types, which need scipy.sparse) load on first use, so that
 # importing one module of hexfem (or starting the command line) does not import every stage.
-_LAZY = {
-    "HexNet": "grid",
-    "hexagon_net": "grid",
-    "PolyMesh": "polymesh",
-    "Fabrication": "fabricate",
-    "fabricate": "fabricate",
-    "FormFound": "formfind",
-    "form_find": "formfind",
-    "Planarized": "planarize",
-    "planarize": "planarize",
+__getattr__, __dir__ = lazy_exports(__name__, {
+    "HexNet": "net.grid",
+    "hexagon_net": "net.grid",
+    "PolyMesh": "net.polymesh",
+    "read_mesh": "net.io",
+    "Fabrication": "fabrication.stage",
+    "fabricate": "fabrication.stage",
+    "FormFound": "formfinding.stage",
+    "form_find": "formfinding.stage",
+    "Planarized": "planarization.stage",
+    "planarize": "planarization.stage",
     "Material": "materials",
     "get_material": "materials",
-    "Loads": "fem",
-    "Structure": "fem",
-    "Support": "fem",
-    "parse_loads": "fem",
-    "parse_support": "fem",
+    "Loads": "fem.problem",
+    "Structure": "fem.problem",
+    "Support": "fem.problem",
+    "parse_loads": "fem.problem",
+    "parse_support": "fem.problem",
     "Analysis": "fem.analysis",
     "analyze": "fem.analysis",
-}
-
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'hexfem' has no attribute {name!r}")
-
+})
 
 __version__ = "0.1.0"
 
@@ -71,5 +68,6 @@ __all__ = [
     "parse_loads",
     "parse_support",
     "planarize",
+    "read_mesh",
     "__version__",
 ]

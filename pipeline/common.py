@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from hexfem.errors import InputError
-from hexfem.io import atomic_path, format_obj, to_jsonable
-from hexfem.polymesh import PolyMesh
+from hexfem.files import atomic_path, to_jsonable
+from hexfem.net.io import format_obj
+from hexfem.net.polymesh import PolyMesh
 
 __all__ = [
     "ArgumentParser",
@@ -69,7 +70,7 @@ def add_quiet(parser: argparse.ArgumentParser) -> None:
 
 
 def add_input(parser: argparse.ArgumentParser, help: str) -> None:
-    """The positional input mesh ``IN.obj`` (read it with :func:`hexfem.io.read_mesh`)."""
+    """The positional input mesh ``IN.obj`` (read it with :func:`hexfem.net.io.read_mesh`)."""
     parser.add_argument("input", metavar="IN.obj", help=help)
 
 

@@ -10,17 +10,16 @@ from pathlib import Path
 
 import numpy as np
 
-from hexfem.render import View, render_field, render_mesh
-from hexfem.report import Check, Figure, ReportContent, Section, write_report
+from hexfem.report.render import View, render_field, render_mesh
+from hexfem.report.document import Check, Figure, ReportContent, Section, write_report
 
 from .common import versions
 from .runner import Run
 from .scene import Scene
 
-__all__ = ["build_report", "TEMPLATE_DIR"]
+__all__ = ["build_report"]
 
 log = logging.getLogger("hexfem")
-TEMPLATE_DIR = Path(__file__).resolve().parents[1] / "reports" / "templates"
 
 
 def fmt(x, digits: int = 4) -> str:
@@ -139,8 +138,8 @@ def shop_files(run: Run, shop: Path) -> dict:
     STL prints takes seconds: 2 s on the pavilion, 14 s at n = 30); otherwise rewritten.
     """
     import hexfem
-    from hexfem.io import write_json
-    from hexfem.shopfiles import write_shop_files
+    from hexfem.files import write_json
+    from hexfem.fabrication.shopfiles import write_shop_files
 
     stamp = {"fabricate_key": run.keys.get("fabricate", ""), "hexfem": hexfem.__version__}
     manifest = shop / SHOP_MANIFEST
@@ -159,7 +158,7 @@ def shop_files(run: Run, shop: Path) -> dict:
 
 
 def _fabricate_section(run: Run, out: Path, view_size) -> Section:
-    from hexfem.fabricate import bill_of_materials
+    from hexfem.fabrication import bill_of_materials
 
     fab = run.outputs["fabricate"]
     files = shop_files(run, out / "fabrication")
@@ -254,7 +253,7 @@ def _accuracy_section(run: Run, out: Path, view_size) -> Section | None:
     s = run.outputs["fem"].summary
     if "sequence" not in s:
         return None
-    from hexfem.plots import plot_sequence, plot_speed_error
+    from hexfem.report.plots import plot_sequence, plot_speed_error
 
     est, chosen, seq = s["error_estimate"], s["chosen"], s["sequence"]
     figs, plot_rows = [], []
@@ -315,7 +314,7 @@ def _compare_section(run: Run, out: Path, view_size) -> Section | None:
     cmp = run.outputs.get("compare")
     if cmp is None:
         return None
-    from hexfem.plots import plot_speed_error
+    from hexfem.report.plots import plot_speed_error
 
     c = cmp.chosen
     plot_speed_error(cmp.rows, out / "fig_models.png", tol=run.outputs["fem"].summary["error_estimate"]["tol"],
@@ -497,7 +496,7 @@ def build_report(scene: Scene, run: Run, out: Path, *, total_time: float) -> dic
         sections=tuple(sections),
         provenance=tuple(prov),
     )
-    return write_report(content, out, template_dir=TEMPLATE_DIR, pdf=scene.report.pdf)
+    return write_report(content, out, pdf=scene.report.pdf)
 
 
 
@@ -526,7 +525,7 @@ def run_metrics(scene: Scene, run: Run) -> dict:
         out["max_deflection_m"] = float(s["max_deflection_m"])
         out["deflection_limit_m"] = float(s["deflection_limit_m"])
     if "fabricate" in o:
-        from hexfem.fabricate import bill_of_materials
+        from hexfem.fabrication import bill_of_materials
 
         out["e_dev_max_m"] = float(o["fabricate"].e_dev_max)
         out["mass_kg"] = float(bill_of_materials(o["fabricate"])["total_mass_kg"])

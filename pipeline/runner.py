@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from hexfem.io import atomic_path, to_jsonable
+from hexfem.files import atomic_path, to_jsonable
 
 from .scene import Scene
 

@@ -8,7 +8,7 @@ import logging
 import numpy as np
 
 from hexfem.errors import InputError
-from hexfem.grid import hexagon_net
+from hexfem.net.grid import hexagon_net
 from hexfem.materials import get_material
 
 from .runner import Stage
@@ -41,7 +41,7 @@ def _formfind_params(scene: Scene) -> dict:
 
 
 def _formfind(p: dict, inputs: dict):
-    from hexfem.formfind import form_find
+    from hexfem.formfinding import form_find
 
     net = inputs["grid"]
     return form_find(
@@ -64,7 +64,7 @@ def _selector(value: str, net) -> object:
 
 # ---------------------------------------------------------------------- planarize
 def _planarize(p: dict, inputs: dict):
-    from hexfem.planarize import planarize
+    from hexfem.planarization import planarize
 
     net = inputs["grid"]
     return planarize(inputs["formfind"].mesh, fixed=_selector(p["fixed"], net), tol=p["tol"],
@@ -73,7 +73,7 @@ def _planarize(p: dict, inputs: dict):
 
 # ---------------------------------------------------------------------- fabricate
 def _fabricate(p: dict, inputs: dict):
-    from hexfem.fabricate import fabricate
+    from hexfem.fabrication import fabricate
 
     return fabricate(
         inputs["planarize"].mesh,

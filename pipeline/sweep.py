@@ -21,7 +21,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from hexfem.errors import ConvergenceError, InputError
-from hexfem.io import atomic_dir, atomic_path, to_jsonable, write_json
+from hexfem.files import atomic_dir, atomic_path, to_jsonable, write_json
 
 from .runner import Run, Stage, cached_stage, stage_keys
 from .scene import Scene, load_scene, scene_from_dict

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hexfem.grid import hexagon_net
-from hexfem.polymesh import PolyMesh
+from hexfem.net.grid import hexagon_net
+from hexfem.net.polymesh import PolyMesh
 
 
 def tangent_net(n: int = 9, *, side: float = 6.0, radius: float = 5.0) -> tuple[PolyMesh, np.ndarray]:

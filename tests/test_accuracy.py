@@ -36,7 +36,8 @@ from hexfem.fem.cases import planar_dome, square, structured_square
 from hexfem.fem.meshing import mesh_parts
 from hexfem.fem.shell import solve_shell
 from hexfem.materials import Material
-from hexfem.plots import pareto_front, plot_sequence, plot_speed_error
+from hexfem.pareto import pareto_front
+from hexfem.report.plots import plot_sequence, plot_speed_error
 
 NU = 0.3
 MAT = Material("test", 200e9, NU, 7800.0, 250e6)
@@ -123,7 +124,7 @@ def test_singular_points_of_a_hexagon_net():
     # hexagon_net(6): the re-entrant corners are exactly the boundary vertices shared by two
     # hexagons (2 x 120 degrees = 240 degrees of material); point supports are singular;
     # pinned line supports end where the free edge begins.
-    from hexfem.grid import hexagon_net
+    from hexfem.net.grid import hexagon_net
 
     net = hexagon_net(6, side=3.0)
     m = net.mesh
@@ -424,7 +425,7 @@ def test_global_check_meshes_the_panels_without_holes(clamped_targeted):
 
 # ---------------------------------------------------------------------- CLI and plots
 def test_cli_tol_writes_the_estimate(tmp_path, capsys):
-    from hexfem.io import write_obj
+    from hexfem.net.io import write_obj
     from pipeline.cli import main
 
     obj = tmp_path / "plate.obj"
@@ -493,7 +494,7 @@ def _flat_net_and_field(eps, nu, *, thickness):
     """A flat hexagon_net(9), one of its joints, and a global 'shell' result carrying the
     uniaxial stress field u = (eps x, -nu eps y, 0), theta = 0 (sigma_xx = E eps)."""
     from hexfem.fem.results import FemResult
-    from hexfem.grid import hexagon_net
+    from hexfem.net.grid import hexagon_net
 
     net = hexagon_net(9, side=4.5)
     m = net.mesh
@@ -663,7 +664,7 @@ L_VERTS = np.array([[0, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0], [1, 2, 0], [0, 2
 def _l_with_notch_filled(lift):
     # the notch filled by two triangles meeting at (2, 2, lift): (1, 1) becomes an interior
     # vertex; lift 0 makes one flat plate (no corner there), lift > 0 folds the triangles
-    from hexfem.polymesh import PolyMesh
+    from hexfem.net.polymesh import PolyMesh
 
     v = np.vstack([L_VERTS, [[2, 2, lift]]])
     return PolyMesh.from_faces(v, [[0, 1, 2, 3, 4, 5], [3, 2, 6], [3, 6, 4]])
@@ -675,7 +676,7 @@ def test_reflex_corners_are_singular_points():
     # corner of the L-shaped part is a singular point whether it lies on the boundary (one
     # part) or is an interior vertex where folded parts join it; where the joining parts are
     # coplanar the material is continuous and the vertex is not singular.
-    from hexfem.polymesh import PolyMesh
+    from hexfem.net.polymesh import PolyMesh
 
     one = PolyMesh.from_faces(L_VERTS, [[0, 1, 2, 3, 4, 5]])
     st = Structure.panels(one, thickness=0.01, material=MAT)
@@ -723,7 +724,7 @@ def test_l_plate_stress_converges_outside_the_reflex_corner_only():
     # (at least 2^(1/3) = 1.26 per halving; measured 2.07 and 1.75 with the Reissner-Mindlin
     # boundary layer), while outside the disc of radius 0.25 it converges: GCI 2.4 % measured,
     # asserted below 4 %.
-    from hexfem.polymesh import PolyMesh
+    from hexfem.net.polymesh import PolyMesh
 
     one = PolyMesh.from_faces(L_VERTS, [[0, 1, 2, 3, 4, 5]])
     st = Structure.panels(one, thickness=0.01, material=MAT)
@@ -750,7 +751,7 @@ def test_rim_stress_converges_once_the_coarsest_mesh_resolves_the_rim():
     # measured), the one from the three finest (every rim element <= R) is monotone with a
     # GCI of 0.5 % measured, asserted below 2 %.
     from hexfem.fem.accuracy import SingularSet
-    from hexfem.polymesh import PolyMesh
+    from hexfem.net.polymesh import PolyMesh
 
     one = PolyMesh.from_faces(L_VERTS, [[0, 1, 2, 3, 4, 5]])
     st = Structure.panels(one, thickness=0.01, material=MAT)

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from hexfem.errors import GeometryWarning, InputError
-from hexfem.fabricate import averaged_normals, bill_of_materials, check_closed_surface, fabricate
-from hexfem.grid import hexagon_net
+from hexfem.fabrication import averaged_normals, bill_of_materials, fabricate
+from hexfem.net.geometry import check_closed_surface
+from hexfem.net.grid import hexagon_net
 from hexfem.materials import get_material
 from nets import tangent_net
 

@@ -10,9 +10,9 @@ import pytest
 from hexfem.fem import Loads, Structure, parse_support
 from hexfem.fem.analysis import analyze
 from hexfem.fem.cases import planar_dome, square
-from hexfem.io import write_obj
+from hexfem.net.io import write_obj
 from hexfem.materials import Material, get_material
-from hexfem.polymesh import PolyMesh
+from hexfem.net.polymesh import PolyMesh
 from pipeline.cli import main
 
 REQUIRED_KEYS = (

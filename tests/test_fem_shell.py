@@ -23,7 +23,7 @@ from hexfem.fem.cases import hard_ss, planar_dome, square, structured_square
 from hexfem.fem.meshing import SurfaceMesh
 from hexfem.fem.shell import mitc4_stiffness, solve_shell
 from hexfem.materials import Material
-from hexfem.polymesh import PolyMesh
+from hexfem.net.polymesh import PolyMesh
 
 NU = 0.3
 MAT = Material("test", 200e9, NU, 7800.0, 250e6)

@@ -19,7 +19,7 @@ from hexfem.fem.cases import navier_mindlin_ss, planar_dome, with_edge_walls
 from hexfem.fem.problem import PART_PANEL, PART_WALL, Loads, Structure, Support, parse_support
 from hexfem.fem.solid import solve_solid
 from hexfem.fem.solid_mesh import thin_solid_mesh
-from hexfem.polymesh import PolyMesh
+from hexfem.net.polymesh import PolyMesh
 
 
 @dataclass(frozen=True)

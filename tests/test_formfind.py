@@ -12,8 +12,13 @@ from scipy.optimize import brentq
 
 from hexfem import ConvergenceError, InputError, PolyMesh, hexagon_net
 from hexfem.errors import ConvergenceWarning, GeometryWarning
-from hexfem.formfind import form_find, lumped_masses, negative_modes, solve_equilibrium
-from hexfem.springs import make_springs, spring_energy, springs_from_mesh, stiffness_matrix
+from hexfem.formfinding import form_find, lumped_masses, negative_modes, solve_equilibrium
+from hexfem.formfinding.springs import (
+    make_springs,
+    spring_energy,
+    springs_from_mesh,
+    stiffness_matrix,
+)
 
 
 # ---------------------------------------------------------------------- chains
@@ -337,7 +342,7 @@ def test_non_convergence_is_loud_and_never_nan():
 
 # ---------------------------------------------------------------------- command line
 def test_cli_writes_obj_and_json(tmp_path):
-    from hexfem.io import read_mesh, write_obj
+    from hexfem.net.io import read_mesh, write_obj
     from pipeline.cli import main
 
     net = hexagon_net(9)

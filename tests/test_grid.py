@@ -12,8 +12,8 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from hexfem import InputError, hexagon_net
-from hexfem.io import read_mesh
-from hexfem.selection import corner_vertices
+from hexfem.net.io import read_mesh
+from hexfem.net.selection import corner_vertices
 
 NS = [3, 6, 9, 12, 30, 60, 90]
 
@@ -141,7 +141,7 @@ def test_bad_input_names_the_value(n, side, fragment):
 
 def run_cli(*args, cwd=None):
     return subprocess.run(
-        [sys.executable, "-m", "hexfem", *args], capture_output=True, text=True, cwd=cwd
+        [sys.executable, "-m", "pipeline", *args], capture_output=True, text=True, cwd=cwd
     )
 
 

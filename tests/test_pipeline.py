@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from hexfem.errors import InputError
-from hexfem.render import image_stats
+from hexfem.report.render import image_stats
 from pipeline.runner import run_stages, stage_keys
 from pipeline.scene import SCENES_DIR, load_scene, scene_from_dict
 from pipeline.stages import pipeline_stages
@@ -33,7 +33,7 @@ image_size = [400, 300]
 
 
 def hexfem(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "hexfem", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
                           text=True, cwd=cwd)
 
 

@@ -1,4 +1,4 @@
-"""Validation of the planarization stage (hexfem.planarize, ``hexfem planarize``).
+"""Validation of the planarization stage (hexfem.planarization, ``hexfem planarize``).
 
 Reference results: closed forms (single faces: projection onto the weighted least-squares
 plane; paraboloid lifts of circles are planar), an independent constrained solve with
@@ -17,8 +17,8 @@ from scipy.optimize import minimize
 
 from hexfem import GeometryWarning, PolyMesh, hexagon_net
 from hexfem.errors import ConvergenceError, ConvergenceWarning, InputError
-from hexfem.io import read_obj, write_obj
-from hexfem.planarize import face_convexity, local_global, planarize
+from hexfem.net.io import read_obj, write_obj
+from hexfem.planarization import face_convexity, local_global, planarize
 from pipeline.cli import main
 
 
@@ -207,7 +207,7 @@ def test_three_fixed_vertices_determine_the_plane_of_a_quad():
 )
 def test_matches_an_independent_scipy_solve(make, fixed, weighted):
     mesh = make()
-    from hexfem.selection import select_vertices
+    from hexfem.net.selection import select_vertices
 
     ids = select_vertices(mesh, fixed) if fixed else np.zeros(0, int)
     w = np.random.default_rng(1).uniform(0.5, 2.0, mesh.n_vertices) if weighted else None
@@ -301,7 +301,7 @@ def test_fairness_lowers_the_laplacian_energy():
     assert fair.converged and fair.planarity_max < 1e-9
 
     def energy(r):
-        from hexfem.planarize import _prepare
+        from hexfem.planarization.stage import _prepare
 
         lap = _prepare(mesh, None, None, 1.0).lap
         return float(np.sum((lap @ r.vertices) ** 2)), float(np.sum(r.closeness_m**2))

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from hexfem.errors import GeometryWarning
-from hexfem.fabricate import check_closed_surface, fabricate
-from hexfem.grid import hexagon_net
-from hexfem.io import write_obj
-from hexfem.shopfiles import read_stl, write_shop_files
+from hexfem.fabrication import fabricate
+from hexfem.net.geometry import check_closed_surface
+from hexfem.net.grid import hexagon_net
+from hexfem.net.io import write_obj
+from hexfem.fabrication.shopfiles import read_stl, write_shop_files
 from nets import tangent_net
 
 MM = 1000.0
@@ -101,7 +102,7 @@ def test_joint_stl_reopen_watertight_with_expected_volume(shop):
 
 
 def test_step_reopens_with_every_part(shop):
-    from hexfem.fem.gmsh_session import gmsh_session
+    from hexfem.gmsh_session import gmsh_session
 
     fab, d, _ = shop
     p = fab.parts

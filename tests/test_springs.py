@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hexfem import InputError, PolyMesh, hexagon_net
-from hexfem.springs import (
+from hexfem.formfinding.springs import (
     SPRING_TYPES,
     StiffnessAssembler,
     damping_forces,

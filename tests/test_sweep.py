@@ -63,7 +63,7 @@ def tiny(**sections):
 
 
 def hexfem(*args, cwd=None, env=None):
-    return subprocess.run([sys.executable, "-m", "hexfem", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True, text=True,
                           cwd=cwd, env={**os.environ, **(env or {})})
 
 
@@ -360,7 +360,7 @@ def test_utilisation_above_one_fails_and_pareto_plots(four, tmp_path, monkeypatc
     # against e_dev: (4, 0.001) dominates (4, 0.0015) and (10, 0.001)
     assert sorted(summary["pareto_utilisation"]) == sorted([by[6, 1.0]["variant"], by[6, 1.5]["variant"]])
     assert summary["pareto_e_dev"] == [by[6, 1.0]["variant"]]
-    from hexfem.render import image_stats
+    from hexfem.report.render import image_stats
 
     for png in ("pareto_mass_utilisation.png", "pareto_mass_e_dev.png"):
         assert image_stats(tmp_path / png)["colours"] > 5

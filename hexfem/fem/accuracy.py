@@ -380,14 +380,14 @@ def _boundary_angles(mesh) -> tuple[np.ndarray, np.ndarray]:
 def _reflex_corners(mesh, *, angle: float = 1e-3, fold: float = 1e-3) -> np.ndarray:
     """Vertices where a face has a reflex corner (interior angle above pi (1 + ``angle``)).
 
-    The angle is measured in the face's own plane (:func:`hexfem.planarize.face_convexity`).
+    The angle is measured in the face's own plane (:func:`hexfem.planarization.face_convexity`).
     A re-entrant corner of a plate is singular (Williams 1952: the stress grows like
     r^(lambda - 1), lambda < 1, at wedges of opening above pi), also where other plates join
     its edges along folds, which support those edges like a line support. Interior vertices
     whose faces all lie in one plane (fold angles below ``fold`` rad) are left out: there the
     material is continuous and the corner of a part's outline is not a corner of the plate.
     """
-    from ..planarize import face_convexity
+    from ..planarization.stage import face_convexity
 
     conv = face_convexity(mesh, angle_tol=float(np.sin(np.pi * angle)))
     corner_v = mesh.face_indices

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..polymesh import PolyMesh
+from ..net.polymesh import PolyMesh
 from .meshing import SurfaceMesh
 from .problem import PART_PANEL, PART_WALL, parse_support
 
@@ -101,7 +101,7 @@ def planar_dome(n: int = 12, side: float = 6.0, rise: float = 1.5):
     every incident plane gives the vertex the same height: every hexagon is exactly planar
     (a discrete dome, no planarization needed). Returns ``(net, mesh)``.
     """
-    from ..grid import hexagon_net
+    from ..net.grid import hexagon_net
 
     net = hexagon_net(n, side=side)
     m = net.mesh

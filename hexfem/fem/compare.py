@@ -67,7 +67,7 @@ def wall_time(result) -> float:
 
 def mark_front(rows) -> None:
     """Set 'on_front' on every row: no other row is both faster and more accurate."""
-    from ..plots import pareto_front
+    from ..pareto import pareto_front
 
     front = pareto_front([r["time_s"] for r in rows], [r["error"] for r in rows])
     for r, f in zip(rows, front):

@@ -10,9 +10,9 @@ import numpy as np
 
 from ..arrays import readonly as _ro
 from ..errors import InputError
-from ..polymesh import PolyMesh
+from ..net.polymesh import PolyMesh
 from ..validation import positive
-from .gmsh_session import gmsh_session
+from ..gmsh_session import gmsh_session
 
 __all__ = ["SurfaceMesh", "mesh_parts", "part_frames"]
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..polymesh import PolyMesh
-from ..selection import SELECTOR_HELP, corner_vertices, parse_plane, select_vertices
+from ..net.polymesh import PolyMesh
+from ..net.selection import SELECTOR_HELP, corner_vertices, parse_plane, select_vertices
 
 __all__ = [
     "DOF_NAMES",

@@ -106,7 +106,7 @@ class FemResult:
         """Write the mesh with every field to a VTU file for ParaView (atomically)."""
         import meshio
 
-        from ..io import atomic_path
+        from ..files import atomic_path
 
         blocks = list(self.cells.items())
         sizes = np.cumsum([0] + [len(c) for _, c in blocks])

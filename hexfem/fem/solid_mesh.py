@@ -9,8 +9,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from ..polymesh import PolyMesh
-from .gmsh_session import gmsh_session
+from ..net.polymesh import PolyMesh
+from ..gmsh_session import gmsh_session
 
 __all__ = [
     "MidSurface",

@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..polymesh import PolyMesh
-from .gmsh_session import gmsh_session
+from ..net.polymesh import PolyMesh
+from ..gmsh_session import gmsh_session
 from .problem import Loads, Structure
 from .results import FemResult
 
@@ -271,7 +271,7 @@ def _holes_in(holes, pieces: PolyMesh, src: np.ndarray, structure: Structure, ce
         c, d, f = get("center", float), get("diameter", float), get("part", np.int64)
     except (TypeError, KeyError, AttributeError, ValueError):
         raise InputError(
-            "holes must have center (k, 3), diameter (k,) and part (k,) (e.g. hexfem.holes.Holes)"
+            "holes must have center (k, 3), diameter (k,) and part (k,) (e.g. hexfem.fabrication.Holes)"
         ) from None
     c, d, f = c.reshape(-1, 3), d.reshape(-1), f.reshape(-1)
     if not (len(c) == len(d) == len(f)):

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from hexfem.errors import InputError
-from hexfem.io import atomic_dir, read_mesh
+from hexfem.files import atomic_dir
+from hexfem.net.io import read_mesh
 
 from ..common import (
     add_input,
@@ -30,7 +31,7 @@ DEFAULT_SUPPORT = "corners:pinned"
 
 def register(sub: argparse._SubParsersAction) -> None:
     from hexfem.materials import material_names
-    from hexfem.selection import SELECTOR_HELP
+    from hexfem.net.selection import SELECTOR_HELP
 
     p = sub.add_parser(
         "analyze",

@@ -8,7 +8,8 @@ import time
 import warnings
 
 from hexfem.errors import GeometryWarning
-from hexfem.io import atomic_dir, read_mesh
+from hexfem.files import atomic_dir
+from hexfem.net.io import read_mesh
 
 from ..common import (
     add_input,
@@ -49,7 +50,7 @@ _DIMENSIONS = (
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from hexfem.fabricate import AVERAGING, WALL_NORMALS
+    from hexfem.fabrication import AVERAGING, WALL_NORMALS
     from hexfem.materials import material_names
 
     mats = ", ".join(material_names())
@@ -90,8 +91,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hexfem.fabricate import fabricate
-    from hexfem.shopfiles import write_shop_files
+    from hexfem.fabrication import fabricate
+    from hexfem.fabrication.shopfiles import write_shop_files
 
     out = require_output_dir(args.output)
     t0 = time.perf_counter()

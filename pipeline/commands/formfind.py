@@ -6,10 +6,10 @@ import argparse
 import logging
 
 from hexfem.errors import InputError
-from hexfem.formfind import DEFAULT_TOL, GRAVITY, METHODS, form_find
-from hexfem.io import read_mesh
-from hexfem.selection import SELECTOR_HELP
-from hexfem.springs import SPRING_TYPES
+from hexfem.formfinding import DEFAULT_TOL, GRAVITY, METHODS, form_find
+from hexfem.net.io import read_mesh
+from hexfem.net.selection import SELECTOR_HELP
+from hexfem.formfinding.springs import SPRING_TYPES
 
 from ..common import (
     add_input,

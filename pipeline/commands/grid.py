@@ -6,7 +6,7 @@ import argparse
 import logging
 import time
 
-from hexfem.grid import hexagon_net
+from hexfem.net.grid import hexagon_net
 
 from ..common import add_output, add_quiet, require_output, write_mesh_and_summary
 

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from hexfem.errors import GeometryWarning, InputError
-from hexfem.io import read_mesh
-from hexfem.planarize import DEFAULT_TOL, planarize
-from hexfem.selection import SELECTOR_HELP
+from hexfem.net.io import read_mesh
+from hexfem.planarization import DEFAULT_TOL, planarize
+from hexfem.net.selection import SELECTOR_HELP
 
 from ..common import (
     add_input,

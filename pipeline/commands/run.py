@@ -7,7 +7,7 @@ import logging
 import time
 from pathlib import Path
 
-from hexfem.io import to_jsonable, write_json
+from hexfem.files import to_jsonable, write_json
 
 from ..common import add_quiet, versions
 from ..reporting import build_report, run_metrics

@@ -1,9 +1,9 @@
 """Form finding: a particle-spring net hung from its supports, relaxed, and inverted.
 
-The particles carry their weight ``(0, 0, -m g)``; the springs (:mod:`hexfem.springs`) hold
+The particles carry their weight ``(0, 0, -m g)``; the springs (:mod:`hexfem.formfinding.springs`) hold
 them. The static equilibrium ``F_springs(x) + P = 0`` at the free particles is found by
-:func:`hexfem.equilibrium.solve_equilibrium` with one of three solvers
-(:mod:`hexfem.relax`): ``newton`` (default; Newton on the potential with an inertia shift),
+:func:`hexfem.formfinding.equilibrium.solve_equilibrium` with one of three solvers
+(:mod:`hexfem.formfinding.solvers`): ``newton`` (default; Newton on the potential with an inertia shift),
 ``dr`` (dynamic relaxation with kinetic damping) or ``rk4`` (explicit damped dynamics). A
 target rise scales every stiffness by one factor; the hanging form is then inverted.
 
@@ -31,11 +31,18 @@ from .equilibrium import (
     negative_modes,
     solve_equilibrium,
 )
-from .errors import ConvergenceError, GeometryWarning, InputError
-from .polymesh import PolyMesh
-from .selection import select_vertices
-from .springs import SPRING_TYPES, SpringSet, per_type, spring_forces, spring_tensions, springs_from_mesh
-from .validation import number
+from ..errors import ConvergenceError, GeometryWarning, InputError
+from ..net.polymesh import PolyMesh
+from ..net.selection import select_vertices
+from .springs import (
+    SPRING_TYPES,
+    SpringSet,
+    per_type,
+    spring_forces,
+    spring_tensions,
+    springs_from_mesh,
+)
+from ..validation import number
 
 __all__ = [
     "METHODS",
@@ -240,7 +247,7 @@ def form_find(
         start of the relaxation.
     supports : str or sequence of int
         Fixed vertices: 'corners', 'boundary', '0,5,9', 'x=0' (see
-        :func:`hexfem.selection.select_vertices`).
+        :func:`hexfem.net.selection.select_vertices`).
     springs : iterable of str or str
         Spring types, a subset of ('stretch', 'shear', 'bend').
     stiffness : float or {type: float}

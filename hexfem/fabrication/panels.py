@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .geometry import frame_uv, plane_fit, shoelace, unit
+from ..errors import InputError
+from ..net.geometry import frame_uv, plane_fit, shoelace, unit
 from .holes import Holes, panel_bolt_holes
-from .polymesh import PolyMesh
+from ..net.polymesh import PolyMesh
 
 __all__ = ["WALL_NORMALS", "Panels", "Walls", "build_panels", "build_walls"]
 

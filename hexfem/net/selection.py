@@ -7,7 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 from .polymesh import PolyMesh
 
 __all__ = ["select_vertices", "corner_vertices", "parse_plane", "SELECTOR_HELP"]

@@ -6,8 +6,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .geometry import ccw, frame_uv, inside_margin, unit
-from .polymesh import PolyMesh
+from ..net.geometry import ccw, frame_uv, inside_margin, unit
+from ..net.polymesh import PolyMesh
 
 __all__ = ["Holes", "panel_bolt_holes", "wall_bolt_holes", "pilot_holes", "drop_clashing"]
 
@@ -35,7 +35,7 @@ class Holes:
         holes for the joint screws).
     fits : (H,) bool
         The hole keeps at least its radius from the part's outline (holes that do not are
-        left out by :func:`hexfem.fabricate.fabricate` and counted in
+        left out by :func:`hexfem.fabrication.fabricate` and counted in
         ``Fabrication.dropped_holes``).
     """
 
@@ -154,7 +154,7 @@ def wall_bolt_holes(walls: dict, *, hole_diameter, edge_distance, holes_per_edge
     """Bolt holes along every wall's top edge, ``edge_distance`` below it.
 
     ``walls`` holds the wall arrays (``edges``, ``uv``, ``origin``, ``x_axis``, ``y_axis``,
-    ``normal``, ``thickness``) as :class:`hexfem.fabricate.Walls` names them.
+    ``normal``, ``thickness``) as :class:`hexfem.fabrication.Walls` names them.
     """
     m = holes_per_edge
     if m == 0:

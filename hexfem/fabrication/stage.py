@@ -7,14 +7,14 @@ Conventions (metres, radians; see :func:`fabricate`):
   net (the net is the panel's underside); walls and joints hang on the ``-n`` side.
 * ``n_avg(a,b)`` of an edge, ``n_avg(a,b,c)`` of a vertex and the deviation error
   ``e_dev(v_i) = max_j | h n_avg(a,b)_ij - h n_avg(a,b,c)_i |`` are defined in
-  :mod:`hexfem.normals`. It is the mismatch between a planar wall (both ends moved along
+  :mod:`hexfem.fabrication.normals`. It is the mismatch between a planar wall (both ends moved along
   its edge normal) and walls that meet on a common vertex axis.
 * Wall of edge ij: the quad ``v_i, v_j, v_j - h n_j, v_i - h n_i`` with ``n = n_avg(a,b,c)``
   of each end vertex (``wall_normal="vertex"``, walls meet on the vertex axes and may twist)
   or ``n = n_avg(a,b)`` at both ends (``"edge"``, planar walls). Non-planarity: the largest
   corner distance to the wall's least-squares plane.
-* Joints (:mod:`hexfem.joints`): a hollow pyramid at every vertex, with screw apertures
-  next to the walls; holes (:mod:`hexfem.holes`): bolts along the panel and wall edges,
+* Joints (:mod:`hexfem.fabrication.joints`): a hollow pyramid at every vertex, with screw apertures
+  next to the walls; holes (:mod:`hexfem.fabrication.holes`): bolts along the panel and wall edges,
   pilot holes where the joint screws meet the walls.
 
 The names of those modules that make up the result are re-exported here.
@@ -30,16 +30,16 @@ from typing import Mapping
 
 import numpy as np
 
-from .arrays import readonly as _readonly
-from .errors import GeometryWarning, InputError
-from .geometry import check_closed_surface
+from ..arrays import readonly as _readonly
+from ..errors import GeometryWarning, InputError
+from ..net.geometry import check_closed_surface
 from .holes import Holes, drop_clashing, wall_bolt_holes
 from .joints import Joints, build_joints
-from .materials import Material, as_material
+from ..materials import Material, as_material
 from .normals import AVERAGING, averaged_normals, deviation_error
 from .panels import WALL_NORMALS, Panels, Walls, build_panels, build_walls
-from .polymesh import PolyMesh
-from .validation import choice, positive_length
+from ..net.polymesh import PolyMesh
+from ..validation import choice, positive_length
 
 __all__ = [
     "AVERAGING",

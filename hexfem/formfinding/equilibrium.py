@@ -2,7 +2,7 @@
 
 The residual reported is ``|R_free|_2 / W``: the 2-norm of the net forces on the free
 particles over the reference force (the total weight). The solvers themselves are in
-:mod:`hexfem.relax`.
+:mod:`hexfem.formfinding.solvers`.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import connected_components
 
-from .errors import ConvergenceError, ConvergenceWarning, InputError
-from .relax import FLOOR_CAP, Problem, dynamic_relaxation, newton, rk4
-from .ldl import negative_eigenvalues
+from ..errors import ConvergenceError, ConvergenceWarning, InputError
+from .solvers import FLOOR_CAP, Problem, dynamic_relaxation, newton, rk4
+from ..linalg import negative_eigenvalues
 from .springs import SpringSet, StiffnessAssembler
-from .validation import number
+from ..validation import number
 
 __all__ = [
     "METHODS",
@@ -73,7 +73,7 @@ class Equilibrium:
         The tolerance asked for.
     residual_floor : float
         The residual round-off alone leaves (``eps K |x|`` per spring, see
-        :meth:`hexfem.relax.Problem.floor`); a tolerance below it is raised to it.
+        :meth:`hexfem.formfinding.solvers.Problem.floor`); a tolerance below it is raised to it.
     """
 
     positions: np.ndarray
@@ -214,7 +214,7 @@ def solve_equilibrium(
     reference_force : float, optional
         Divisor of the residual (default: the sum of ``|loads|``, the total weight).
     predict : bool
-        Newton only: start from the scaled force-density sag (see :func:`hexfem.relax.predictor`)
+        Newton only: start from the scaled force-density sag (see :func:`hexfem.formfinding.solvers.predictor`)
         instead of ``x0`` itself; turn off for warm starts.
     on_failure : {'raise', 'warn', 'ignore'}
         What to do when the tolerance is not reached.

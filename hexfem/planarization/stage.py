@@ -12,10 +12,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .arrays import readonly as _ro
-from .errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError
-from .polymesh import PolyMesh
-from .selection import select_vertices
+from ..arrays import readonly as _ro
+from ..errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError
+from ..net.polymesh import PolyMesh
+from ..net.selection import select_vertices
 
 __all__ = [
     "Planarized",

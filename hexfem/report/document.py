@@ -6,10 +6,13 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import InputError
-from .io import atomic_path
+from ..errors import InputError
+from ..files import atomic_path
 
-__all__ = ["Check", "Figure", "Section", "ReportContent", "write_report"]
+__all__ = ["Check", "Figure", "Section", "ReportContent", "write_report", "TEMPLATE_DIR"]
+
+#: The report templates, shipped as package data of hexfem.report.
+TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
 
 
 @dataclass(frozen=True)
@@ -67,7 +70,7 @@ def _env(template_dir: Path):
     )
 
 
-def render_html(content: ReportContent, *, template_dir: Path, for_pdf: bool = False) -> str:
+def render_html(content: ReportContent, *, template_dir: Path = TEMPLATE_DIR, for_pdf: bool = False) -> str:
     """The report as an HTML string (``for_pdf`` selects the print stylesheet)."""
     return _env(template_dir).get_template("report.html.j2").render(
         report=content, for_pdf=for_pdf
@@ -75,8 +78,8 @@ def render_html(content: ReportContent, *, template_dir: Path, for_pdf: bool = F
 
 
 def write_report(
-    content: ReportContent, out_dir: str | os.PathLike, *, template_dir: str | os.PathLike,
-    pdf: bool = True,
+    content: ReportContent, out_dir: str | os.PathLike, *,
+    template_dir: str | os.PathLike = TEMPLATE_DIR, pdf: bool = True,
 ) -> dict[str, Path]:
     """Write ``report.html`` (and ``report.pdf``) into ``out_dir``, each atomically.
 

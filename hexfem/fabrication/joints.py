@@ -6,7 +6,7 @@ around the normal; a vertex with two edges gets a third, virtual direction oppos
 bisector). Its lateral faces (v_i, p_k, p_k+1) are offset inwards by the shell thickness;
 the base stays open. Each lateral face carries one screw aperture next to each real wall it
 meets, and that wall carries the matching pilot hole where the screw axis meets it
-(:func:`hexfem.holes.pilot_holes`).
+(:func:`hexfem.fabrication.holes.pilot_holes`).
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .geometry import plane_fit, triangle_margin, unit
+from ..errors import InputError
+from ..net.geometry import plane_fit, triangle_margin, unit
 from .holes import Holes, pilot_holes
-from .polymesh import PolyMesh
+from ..net.polymesh import PolyMesh
 
 __all__ = ["Joints", "build_joints", "vertex_edges"]
 
@@ -329,7 +329,7 @@ def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportio
     n_vertex : (N, 3)
         Averaged vertex normals n_avg(a,b,c).
     walls : dict
-        Wall arrays (see :func:`hexfem.holes.pilot_holes`).
+        Wall arrays (see :func:`hexfem.fabrication.holes.pilot_holes`).
     proportion, depth, thickness, screw_diameter, screw_edge_distance : float
         lambda, d, shell thickness, aperture diameter and inset [m].
 

@@ -1,7 +1,7 @@
 """Equilibrium solvers over the free particles: Newton with an inertia shift, DR and RK4.
 
 All three find the static equilibrium ``F_springs(x) + P = 0`` at the free particles and
-return ``(x, residual_rel, iterations, history, message)``; :func:`hexfem.equilibrium.
+return ``(x, residual_rel, iterations, history, message)``; :func:`hexfem.formfinding.equilibrium.
 solve_equilibrium` validates the inputs, picks one and wraps the result.
 
 ``newton``
@@ -35,7 +35,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from .ldl import factor_solve, linear_solve
+from ..linalg import factor_solve, linear_solve
 from .springs import (
     SpringSet,
     StiffnessAssembler,

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 from .polymesh import PolyMesh
 
 __all__ = ["HexNet", "hexagon_net", "HEX_RING"]

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .fabricate import Fabrication
-from .units import MM
+from .stage import Fabrication
+from ..units import MM
 
 __all__ = ["write_step"]
 
@@ -154,7 +154,7 @@ def write_step(fab: Fabrication, path: str | Path, *, holes: bool = False) -> di
     dict
         ``joint_volumes_m3`` (OpenCASCADE volumes of the joint solids) and ``timings_s``.
     """
-    from .fem.gmsh_session import gmsh_session
+    from ..gmsh_session import gmsh_session
 
     path = Path(path)
     timings: dict[str, float] = {}

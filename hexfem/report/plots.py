@@ -12,30 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
-__all__ = ["pareto_front", "plot_speed_error", "plot_sequence"]
+from ..pareto import pareto_front
+
+__all__ = ["plot_speed_error", "plot_sequence"]
 
 _MARKERS = "osD^v<>pXh"
-
-
-def pareto_front(cost, error) -> np.ndarray:
-    """(n,) bool: the points no other point beats in both ``cost`` and ``error``.
-
-    A point is on the front when every other point is slower or less accurate (ties count
-    as not beaten).
-    """
-    c = np.asarray(cost, dtype=float).ravel()
-    e = np.asarray(error, dtype=float).ravel()
-    if c.shape != e.shape:
-        raise InputError(f"pareto_front needs as many costs as errors, got {c.size} and {e.size}")
-    ok = np.isfinite(c) & np.isfinite(e)
-    front = np.zeros(c.size, dtype=bool)
-    idx = np.flatnonzero(ok)
-    for i in idx:
-        better = (c[idx] <= c[i]) & (e[idx] <= e[i]) & ((c[idx] < c[i]) | (e[idx] < e[i]))
-        front[i] = not np.any(better)
-    return front
 
 
 def _check_rows(rows, keys):
@@ -51,7 +34,7 @@ def _check_rows(rows, keys):
 
 def _save(fig, path, title: str) -> Path:
     """Title, tight layout and an atomic PNG write of a figure."""
-    from .io import atomic_path
+    from ..files import atomic_path
 
     if title:
         fig.suptitle(title, fontsize=10)

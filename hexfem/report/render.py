@@ -9,8 +9,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import InputError
-from .polymesh import PolyMesh
+from ..errors import InputError
+from ..net.polymesh import PolyMesh
 
 __all__ = ["View", "polydata", "femgrid", "render_mesh", "render_field", "image_stats"]
 
@@ -80,7 +80,7 @@ def _finish(plotter, path: Path, title: str | None) -> Path:
     if title:
         plotter.add_text(title, position="upper_left", font_size=11, color="black")
     path.parent.mkdir(parents=True, exist_ok=True)
-    from .io import atomic_path
+    from ..files import atomic_path
 
     with atomic_path(path) as tmp:
         png = tmp.with_suffix(".png")

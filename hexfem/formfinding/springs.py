@@ -32,9 +32,9 @@ from typing import Iterable, Mapping
 import numpy as np
 import scipy.sparse as sp
 
-from .arrays import readonly as _readonly
-from .errors import InputError
-from .polymesh import PolyMesh
+from ..arrays import readonly as _readonly
+from ..errors import InputError
+from ..net.polymesh import PolyMesh
 
 __all__ = [
     "SPRING_TYPES",

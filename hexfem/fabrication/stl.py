@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .fabricate import Fabrication
-from .geometry import check_closed_surface
-from .units import MM
+from ..errors import InputError
+from .stage import Fabrication
+from ..net.geometry import check_closed_surface
+from ..units import MM
 
 __all__ = ["write_stl", "read_stl", "joint_print_mesh", "write_joint_stls"]
 

@@ -14,8 +14,8 @@ header says); the JSON/CSV bill is in SI units.
   and STL files always have them).
 * ``bom.json`` / ``bom.csv`` and ``parts.csv`` (one row per part).
 
-The DXF sheets and the bill are written here, the STL files by :mod:`hexfem.stl` and the
-STEP assembly by :mod:`hexfem.step` (their writers are re-exported).
+The DXF sheets and the bill are written here, the STL files by :mod:`hexfem.fabrication.stl` and the
+STEP assembly by :mod:`hexfem.fabrication.step` (their writers are re-exported).
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
-from .fabricate import Fabrication, Holes, bill_of_materials
-from .io import to_jsonable
+from ..errors import InputError
+from .stage import Fabrication, Holes, bill_of_materials
+from ..files import to_jsonable
 from .step import write_step
 from .stl import joint_print_mesh, read_stl, write_joint_stls, write_stl
-from .units import MM
+from ..units import MM
 
 __all__ = [
     "write_dxf_sheets",

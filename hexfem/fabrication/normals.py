@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
-from .geometry import unit
-from .polymesh import PolyMesh
-from .validation import choice, positive_length
+from ..errors import InputError
+from ..net.geometry import unit
+from ..net.polymesh import PolyMesh
+from ..validation import choice, positive_length
 
 __all__ = ["AVERAGING", "averaged_normals", "deviation_error"]
 

@@ -9,8 +9,8 @@ from typing import Iterable, Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from .arrays import readonly as _readonly
-from .errors import InputError
+from ..arrays import readonly as _readonly
+from ..errors import InputError
 
 __all__ = ["PolyMesh"]
 

@@ -1,7 +1,0 @@
-"""``python -m hexfem``: the same command line as the ``hexfem`` console script."""
-
-import sys
-
-from pipeline.cli import main
-
-sys.exit(main())

@@ -1,0 +1,7 @@
+"""``python -m pipeline``: the same command line as the ``hexfem`` console script."""
+
+import sys
+
+from pipeline.cli import main
+
+sys.exit(main())
