@@ -54,6 +54,7 @@ _LIBRARIES = (
     "matplotlib",
     "pyamg",
     "pypardiso",
+    "mkl",
 )
 
 
@@ -115,10 +116,13 @@ def json_text(summary: dict, *, indent: int | None = None) -> str:
 
 
 def require_output(path: str) -> Path:
-    """Validate an output file path (its directory is created on write)."""
+    """Validate an output mesh path: an ``.obj`` file (its directory is created on write)."""
     p = Path(path)
     if p.exists() and p.is_dir():
         raise InputError(f"output {path!r} is a directory; give a file name such as net.obj")
+    if p.suffix.lower() != ".obj":
+        raise InputError(f"output {path!r} must end in .obj: the mesh is written as Wavefront "
+                         "OBJ with polygon faces (the JSON summary goes beside it)")
     return p
 
 

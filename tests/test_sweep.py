@@ -254,6 +254,8 @@ def test_sweep_gives_the_numbers_of_single_runs(four):
         assert rec["stage_keys"] == stage_keys(stages, v.scene) == alone.keys
         for name, key in alone.keys.items():
             with (out / "cache" / f"{name}-{key}.pkl").open("rb") as fh:
+                header = pickle.load(fh)  # the cache file: header, then the stage's output
+                assert (header["stage"], header["key"]) == (name, key)
                 same(pickle.load(fh), alone.outputs[name], f"{v.id}:{name}")
     with (out / "sweep.csv").open() as fh:
         rows = list(csv.DictReader(fh))
