@@ -17,6 +17,52 @@ __all__ = ["Scene", "load_scene", "scene_from_dict", "SCENES_DIR"]
 SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 
 
+def _selector(value: str) -> None:
+    from hexfem.net.selection import check_selector
+
+    check_selector(value)
+
+
+def _supports(value: list) -> None:
+    from hexfem.fem.problem import check_support
+
+    for spec in value:
+        if not isinstance(spec, str):
+            raise InputError(f"a support must be a string 'SEL:DOFS', got {spec!r}")
+        check_support(spec)
+
+
+def _loads(value: list) -> None:
+    from hexfem.fem.problem import parse_loads
+
+    if not all(isinstance(spec, str) for spec in value):
+        raise InputError(f"loads must be strings, got {value!r}")
+    parse_loads(value)
+
+
+def _springs(value: list) -> None:
+    from hexfem.formfinding.springs import SPRING_TYPES
+
+    bad = [v for v in value if v not in SPRING_TYPES]
+    if bad or not value:
+        raise InputError(f"spring types must be a non-empty list of {', '.join(SPRING_TYPES)}, "
+                         f"got {value!r}")
+
+
+def _material(value: str) -> None:
+    from hexfem.materials import material_names
+
+    if value not in material_names():
+        raise InputError(f"unknown material {value!r}; choose one of {', '.join(material_names())}")
+
+
+def _image_size(value: list) -> None:
+    if (len(value) != 2 or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+            or not all(64 <= v <= 8192 for v in value)):
+        raise InputError(f"image size must be two whole numbers of pixels [width, height], each "
+                         f"64 to 8192, got {value!r}")
+
+
 def _f(default, doc, **check):
     kw = {"default_factory": (lambda d=default: list(d))} if isinstance(default, list) else {"default": default}
     return field(**kw, metadata={"doc": doc, **check})
@@ -30,18 +76,18 @@ class GridSection:
 
 @dataclass(frozen=True)
 class FormfindSection:
-    supports: str = _f("corners", "supported vertices: corners, boundary or ids")
+    supports: str = _f("corners", "supported vertices: corners, boundary or ids", check=_selector)
     rise: float = _f(1.5, "target height of the shell in m (0: use stiffness)", lo=0.0)
     stiffness: float = _f(1000.0, "stretch stiffness in N/m when rise = 0", lo=0.0, lo_open=True)
     method: str = _f("newton", "solver", choices=("newton", "dr", "rk4"))
-    springs: list = _f(["stretch", "shear", "bend"], "spring types")
+    springs: list = _f(["stretch", "shear", "bend"], "spring types", check=_springs)
     rest_length_factor: float = _f(1.0, "rest length / initial length", lo=0.0)
     invert: bool = _f(True, "invert the hanging form into a compression shell")
 
 
 @dataclass(frozen=True)
 class PlanarizeSection:
-    fixed: str = _f("corners", "vertices kept in place: none, boundary, corners or ids")
+    fixed: str = _f("corners", "vertices kept in place: none, boundary, corners or ids", check=_selector)
     tol: float = _f(1e-9, "planarity tolerance relative to the mean edge", lo=0.0, lo_open=True)
     max_iter: int = _f(200, "iteration limit", lo=1)
 
@@ -49,11 +95,11 @@ class PlanarizeSection:
 @dataclass(frozen=True)
 class FabricateSection:
     panel_thickness: float = _f(0.012, "panel thickness in m", lo=0.0, lo_open=True)
-    panel_material: str = _f("plywood", "panel material name")
+    panel_material: str = _f("plywood", "panel material name", check=_material)
     wall_height: float = _f(0.1, "wall height in m", lo=0.0, lo_open=True)
     wall_thickness: float = _f(0.012, "wall thickness in m", lo=0.0, lo_open=True)
-    wall_material: str = _f("plywood", "wall material name")
-    joint_material: str = _f("petg", "material of the printed joints")
+    wall_material: str = _f("plywood", "wall material name", check=_material)
+    joint_material: str = _f("petg", "material of the printed joints", check=_material)
     hole_diameter: float = _f(0.006, "bolt hole diameter in m", lo=0.0, lo_open=True)
     edev_limit: float = _f(0.004, "allowed wall deviation e_dev in m", lo=0.0, lo_open=True)
 
@@ -62,8 +108,8 @@ class FabricateSection:
 class AnalysisSection:
     model: str = _f("shell", "FEM model", choices=("shell", "solid", "auto"))
     mesh_size: float = _f(0.15, "target element size in m", lo=0.0, lo_open=True)
-    supports: list = _f(["corners:pinned"], "supports SEL:DOFS")
-    loads: list = _f(["self-weight"], "loads")
+    supports: list = _f(["corners:pinned"], "supports SEL:DOFS", check=_supports)
+    loads: list = _f(["self-weight"], "loads", check=_loads)
     span_limit_ratio: float = _f(250.0, "deflection limit span / ratio", lo=0.0, lo_open=True)
     joint_check: bool = _f(False, "model the most stressed joint region in detail (solid "
                            "sub-model with its bolt holes, driven by the global shell result)")
@@ -78,7 +124,7 @@ class AnalysisSection:
 @dataclass(frozen=True)
 class ReportSection:
     pdf: bool = _f(True, "write report.pdf beside report.html")
-    image_size: list = _f([1000, 750], "figure size in pixels")
+    image_size: list = _f([1000, 750], "figure size in pixels", check=_image_size)
 
 
 @dataclass(frozen=True)
@@ -149,6 +195,11 @@ def _check_value(where: str, value: Any, typ: Any, meta: dict) -> Any:
         raise InputError(f"{where} must be <= {hi}, got {value!r}")
     if choices is not None and value not in choices:
         raise InputError(f"{where} must be one of {', '.join(map(str, choices))}; got {value!r}")
+    if meta.get("check") is not None:
+        try:
+            meta["check"](value)
+        except InputError as exc:
+            raise InputError(f"{where}: {exc}") from None
     return value
 
 
@@ -205,16 +256,21 @@ def scene_from_dict(data: dict, *, source: str | None = None) -> Scene:
 
 
 def load_scene(path: str | Path) -> Scene:
-    """Read and validate a scene TOML file."""
+    """Read and validate a scene TOML file, or a built-in scene given by its bare name.
+
+    A bare name (no folder, no suffix, e.g. ``pavilion``) that is not a file names a scene of
+    ``pipeline/scenes``; anything else must be an existing file: a missing path is an error,
+    never a fallback to the built-in scene of the same name.
+    """
     path = Path(path)
     if not path.is_file():
-        builtin = SCENES_DIR / f"{path.name}"
-        if not path.suffix and (SCENES_DIR / f"{path.name}.toml").is_file():
-            path = SCENES_DIR / f"{path.name}.toml"
-        elif builtin.is_file():
+        builtin = SCENES_DIR / f"{path.name}.toml"
+        if path.name == str(path) and not path.suffix and builtin.is_file():
             path = builtin
         else:
-            raise InputError(f"scene file {str(path)!r} does not exist")
+            names = ", ".join(sorted(p.stem for p in SCENES_DIR.glob("*.toml")))
+            raise InputError(f"scene file {str(path)!r} does not exist "
+                             f"(built-in scenes, by bare name: {names})")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:

@@ -44,8 +44,24 @@ def small_run(tmp_path_factory):
     scene.write_text(SMALL)
     out = root / "out"
     proc = hexfem("run", str(scene), "-o", str(out))
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode in (0, 1), proc.stderr
     return root, out, proc
+
+
+def _verdict_exit(out: Path) -> int:
+    """The exit status ``hexfem run`` owes its report: 0 when every check passed, else 1."""
+    return 0 if json.loads((out / "summary.json").read_text())["metrics"]["passed"] else 1
+
+
+def test_exit_status_follows_the_verdict(small_run):
+    _, out, proc = small_run
+    # the small scene fails the e_dev check honestly (4 panels, 1.5 m rise on 3 m: e_dev of
+    # several cm against 4 mm), so its run exits 1 after writing the whole report
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["metrics"]["e_dev_max_m"] > 0.004 and not summary["metrics"]["passed"]
+    assert proc.returncode == 1
+    assert "verdict FAIL" in proc.stderr and "wall deviation e_dev" in proc.stderr
+    assert (out / "report.html").is_file() and (out / "report.pdf").is_file()
 
 
 def test_builtin_scenes_validate():
@@ -82,7 +98,7 @@ def test_second_run_uses_the_cache(small_run):
     assert manifest["files"] and all((shop / f).is_file() for f in manifest["files"])
     mtimes = {f: (shop / f).stat().st_mtime_ns for f in manifest["files"]}
     proc = hexfem("run", str(root / "small.toml"), "-o", str(out))
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode == _verdict_exit(out), proc.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert all(stage["cached"] for stage in summary["stages"].values())
     # the shop files of an unchanged fabrication are not written again
@@ -92,7 +108,7 @@ def test_second_run_uses_the_cache(small_run):
     step = next(f for f in manifest["files"] if f.endswith(".step"))
     (shop / step).unlink()
     proc = hexfem("run", str(root / "small.toml"), "-o", str(out))
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode == _verdict_exit(out), proc.stderr
     assert (shop / step).is_file() and "shop files unchanged" not in proc.stderr
 
 
@@ -149,6 +165,15 @@ def test_run_stages_in_memory():
         ('name = "x"\n[analysis]\nstress_tol = 0.1\n', "analysis.stress_tol = 0.1 needs analysis.tol > 0"),
         ('name = "x"\n[analysis]\ncompare_models = true\n', "analysis.compare_models needs analysis.tol > 0"),
         ('name = "x"\n[analysis]\ntol = 0.02\nstress_tol = 0.9\n', "analysis.stress_tol must be <= 0.5"),
+        ('name = "x"\n[analysis]\nsupports = ["corner-edgez:clamped"]\n',
+         "selector 'corner-edgez' is not one of"),
+        ('name = "x"\n[analysis]\nsupports = ["corners:hinged"]\n',
+         "support components 'hinged' must be 'pinned', 'clamped'"),
+        ('name = "x"\n[analysis]\nloads = ["gravity:-5x"]\n', "load 'gravity:-5x' must be"),
+        ('name = "x"\n[report]\nimage_size = ["big"]\n', "report.image_size: image size must be two"),
+        ('name = "x"\n[fabricate]\npanel_material = "oak"\n', "unknown material 'oak'"),
+        ('name = "x"\n[formfind]\nsprings = ["stretch", "torsion"]\n', "spring types must be"),
+        ('name = "x"\n[planarize]\nfixed = "corner"\n', "planarize.fixed: vertex selector 'corner'"),
     ],
 )
 def test_bad_scene_clear_error(tmp_path, text, fragment):
@@ -167,3 +192,15 @@ def test_missing_scene_file(tmp_path):
     proc = hexfem("run", str(tmp_path / "nope.toml"))
     assert proc.returncode == 2 and "does not exist" in proc.stderr
     assert not Path(tmp_path / "reports").exists()
+
+
+def test_a_missing_path_never_falls_back_to_a_builtin_scene(tmp_path):
+    # the built-in pavilion exists, but a path to a missing pavilion.toml is an error
+    for missing in (tmp_path / "nosuch" / "pavilion.toml", Path("pavilion.toml")):
+        with pytest.raises(InputError, match="does not exist"):
+            load_scene(missing)
+    proc = hexfem("run", str(tmp_path / "nosuch" / "pavilion.toml"), cwd=tmp_path)
+    assert proc.returncode == 2 and "does not exist" in proc.stderr and "pavilion" in proc.stderr
+    assert not (tmp_path / "reports").exists()
+    # a bare name is a built-in scene
+    assert load_scene("pavilion").source == str(SCENES_DIR / "pavilion.toml")

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import argparse
 import logging
+import shutil
+import sys
 import time
 from pathlib import Path
 
+from hexfem.errors import InputError
 from hexfem.files import to_jsonable, write_json
 
 from ..common import add_quiet, versions
-from ..reporting import build_report, run_metrics
+from ..reporting import build_report, run_checks, run_metrics
 from ..runner import run_stages
 from ..scene import load_scene
 from ..stages import pipeline_stages
@@ -24,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run a scene end to end and write its report",
         description="Run grid -> formfind -> planarize -> fabricate -> FEM -> render -> report "
         "for a scene (TOML). Stage outputs are cached in DIR/cache and reused when their "
-        "inputs did not change.",
+        "inputs did not change. Exit status 0 when every check of the report passes, 1 when "
+        "the report's verdict is FAIL (the report is written whole), 2 on bad input.",
     )
     p.add_argument("scene", metavar="SCENE.toml", help="scene file (or the name of a built-in scene)")
     p.add_argument("-o", "--output", metavar="DIR", help="output folder (default reports/<scene>)")
@@ -36,9 +40,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     out = Path(args.output) if args.output else Path("reports") / scene.name
+    fresh = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    result = run_stages(pipeline_stages(), scene, cache_dir=None if args.no_cache else out / "cache")
+    try:
+        result = run_stages(pipeline_stages(), scene,
+                            cache_dir=None if args.no_cache else out / "cache")
+    except InputError:  # bad input found by a stage: leave no folder this run made
+        if fresh:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
     written = build_report(scene, result, out, total_time=time.perf_counter() - t0)
     summary = {
         "scene": scene.name,
@@ -52,4 +63,9 @@ def run(args: argparse.Namespace) -> int:
     }
     write_json(out / "summary.json", to_jsonable(summary))
     log.info("report: %s", ", ".join(str(p) for p in written.values()))
+    if not summary["metrics"]["passed"]:
+        failed = [c.name for c in run_checks(result) if not c.passed]
+        print(f"hexfem run: verdict FAIL ({', '.join(failed)}); the whole report is written",
+              file=sys.stderr)
+        return 1
     return 0
