@@ -12,7 +12,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
-__all__ = ["atomic_path", "atomic_dir", "to_jsonable", "write_json"]
+__all__ = ["atomic_path", "atomic_dir", "to_jsonable", "write_json", "MANIFEST"]
 
 
 # ---------------------------------------------------------------------- atomic output
@@ -37,11 +37,18 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             tmp_path.unlink()
 
 
+#: The list of files an output folder received from hexfem, kept inside that folder.
+MANIFEST = ".hexfem-output.json"
+
+
 @contextlib.contextmanager
 def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary directory beside ``path``; on success it replaces ``path``.
+    """Yield a temporary directory beside ``path``; on success its files replace ``path``'s.
 
-    Files already in ``path`` that the new output does not rewrite are kept.
+    The folder is written whole: files that an earlier hexfem output put into ``path`` (listed
+    in its :data:`MANIFEST`) and that the new output does not write again are removed, so no
+    stale file of an earlier run survives beside the new ones; files hexfem did not write are
+    kept. On failure ``path`` is left as it was.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -49,13 +56,32 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield tmp
         path.mkdir(parents=True, exist_ok=True)
-        for item in tmp.iterdir():
-            target = path / item.name
+        names = sorted(item.name for item in tmp.iterdir())
+        for stale in set(_manifest(path)) - set(names):
+            target = path / stale
             if target.is_dir() and not target.is_symlink():
                 shutil.rmtree(target)
-            os.replace(item, target)
+            elif target.exists() or target.is_symlink():
+                target.unlink()
+        for name in names:
+            target = path / name
+            if target.is_dir() and not target.is_symlink():
+                shutil.rmtree(target)
+            os.replace(tmp / name, target)
+        with atomic_path(path / MANIFEST) as m:
+            m.write_text(json.dumps({"files": names}, indent=1) + "\n")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _manifest(path: Path) -> list[str]:
+    """Names listed in ``path``'s manifest (none when it has none or it cannot be read)."""
+    try:
+        names = json.loads((path / MANIFEST).read_text())["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    # only plain names inside the folder: a manifest never reaches outside it
+    return [n for n in names if isinstance(n, str) and n and Path(n).name == n and n not in (".", "..")]
 
 
 # ---------------------------------------------------------------------- JSON

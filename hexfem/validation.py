@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
-from .errors import InputError
+from .errors import GeometryWarning, InputError
 
-__all__ = ["number", "positive", "positive_length", "choice"]
+__all__ = ["number", "positive", "positive_length", "choice", "check_span", "check_slenderness",
+           "extent", "SLENDERNESS", "MAX_SPAN_M"]
+
+#: Span-to-thickness ratios the plate and shell models are meant for: below 5 a "plate" is a
+#: block (no plate theory applies: an error); above 5000 it is a membrane (a warning).
+SLENDERNESS = (5.0, 5000.0)
+#: Extent (m) beyond which a structure looks drawn in millimetres (a warning).
+MAX_SPAN_M = 1000.0
 
 
 def number(value, name: str, *, positive: bool = False) -> float:
@@ -57,3 +66,33 @@ def choice(name: str, value: object, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise InputError(f"{name}={value!r} is not allowed; choose one of {', '.join(allowed)}")
     return str(value)
+
+
+def extent(points: np.ndarray) -> float:
+    """The largest side of the bounding box of ``points`` (N, d), in their units."""
+    points = np.atleast_2d(np.asarray(points, float))
+    return float(np.max(points.max(axis=0) - points.min(axis=0))) if len(points) else 0.0
+
+
+def check_span(span_m: float, what: str) -> None:
+    """Warn when ``what`` spans more than :data:`MAX_SPAN_M`: millimetres read as metres?"""
+    if span_m > MAX_SPAN_M:
+        warnings.warn(f"{what} spans {span_m:.4g} m: hexfem works in metres; a net drawn in "
+                      "millimetres must be scaled by 0.001 first", GeometryWarning, stacklevel=3)
+
+
+def check_slenderness(span_m: float, thickness_m, name: str = "thickness") -> None:
+    """Refuse thicknesses no plate model fits (span/t < 5), warn on membranes (> 5000)."""
+    t = np.asarray(thickness_m, float).ravel()
+    if not t.size or span_m <= 0:
+        return
+    low, high = SLENDERNESS
+    thick, thin = float(t.max()), float(t.min())
+    if span_m / thick < low:
+        raise InputError(f"{name} {thick:.4g} m against a span of {span_m:.4g} m (span/thickness "
+                         f"{span_m / thick:.3g}, allowed {low:g} to {high:g}): is the thickness "
+                         "in millimetres? hexfem works in metres (12 mm = 0.012)")
+    if span_m / thin > high:
+        warnings.warn(f"{name} {thin:.4g} m against a span of {span_m:.4g} m (span/thickness "
+                      f"{span_m / thin:.3g} > {high:g}): a membrane, not a plate; check the units",
+                      GeometryWarning, stacklevel=3)

@@ -323,9 +323,8 @@ def test_input_errors():
     # two panels oriented against each other across their common edge
     v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [2, 1, 0]], float)
     flipped = PolyMesh.from_faces(v, [[0, 1, 2, 3], [1, 2, 5, 4]])
-    f_st = Structure.panels(flipped, thickness=0.05, material=Mat())
-    with pytest.raises(InputError, match="oriented against"):
-        solve_solid(f_st, parse_support(flipped, "boundary"), Loads(), mesh_size=0.25)
+    with pytest.raises(InputError, match="face 1 .*wound against their neighbours"):
+        Structure.panels(flipped, thickness=0.05, material=Mat())  # refused before any model
 
 
 def test_hexagon_dome_conforming_and_balanced():

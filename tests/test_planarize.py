@@ -334,19 +334,16 @@ def test_strongly_curved_input():
 def test_mixed_polygons_and_a_degenerate_face():
     mesh = mixed_polygons(sphere_cap(12))
     assert set(np.unique(mesh.face_sizes)) == {3, 4, 5, 6}
-    # make one triangle a sliver of zero area whose vertices are all fixed: its plane is
-    # any plane through a line, the solver must not produce NaN.
+    r = planarize(mesh)
+    assert r.converged and r.planarity_max < 1e-9
+    # one triangle made a sliver of zero area: it has no plane (any plane through a line),
+    # and no panel can be cut from it, so it is refused by name instead of planarized
     tri = int(np.flatnonzero(mesh.face_sizes == 3)[0])
     f = mesh.faces[tri]
     v = mesh.vertices.copy()
     v[f[1]] = 0.5 * (v[f[0]] + v[f[2]])
-    mesh = mesh.with_vertices(v)
-    with pytest.warns(GeometryWarning, match="zero area"):
-        r = planarize(mesh, fixed=list(f))
-    assert np.all(np.isfinite(r.vertices)) and np.all(np.isfinite(r.normals))
-    assert r.converged and r.planarity_max < 1e-9
-    assert tri in r.shape.degenerate_faces
-    np.testing.assert_allclose(np.linalg.norm(r.normals, axis=1), 1.0, atol=1e-12)
+    with pytest.raises(InputError, match=f"face {tri} is degenerate: area .* collinear"):
+        planarize(mesh.with_vertices(v), fixed=list(f))
 
 
 @pytest.mark.slow

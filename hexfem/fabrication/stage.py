@@ -39,7 +39,7 @@ from ..materials import Material, as_material
 from .normals import AVERAGING, averaged_normals, deviation_error
 from .panels import WALL_NORMALS, Panels, Walls, build_panels, build_walls
 from ..net.polymesh import PolyMesh
-from ..validation import choice, positive_length
+from ..validation import check_slenderness, check_span, choice, extent, positive_length
 
 __all__ = [
     "AVERAGING",
@@ -288,6 +288,9 @@ def fabricate(
     if not isinstance(mesh, PolyMesh):
         raise InputError(f"mesh must be a PolyMesh, got {type(mesh).__name__}")
     panel_thickness = positive_length("panel_thickness", panel_thickness)
+    span = extent(mesh.vertices)
+    check_span(span, "the net")
+    check_slenderness(span, panel_thickness, "panel_thickness")
     wall_height = positive_length("wall_height", wall_height)
     wall_thickness = positive_length("wall_thickness", wall_thickness)
     joint_thickness = positive_length("joint_thickness", joint_thickness)

@@ -14,7 +14,7 @@ from ..net.polymesh import PolyMesh
 from ..validation import positive
 from ..gmsh_session import gmsh_session
 
-__all__ = ["SurfaceMesh", "mesh_parts", "part_frames"]
+__all__ = ["SurfaceMesh", "mesh_parts", "part_frames", "point_load_nodes"]
 
 log = logging.getLogger("hexfem")
 
@@ -376,3 +376,28 @@ def _check_size(value) -> float:
                     number_hint="give an element size in m")
 
 
+def point_load_nodes(nodes: np.ndarray, corners: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(k,) the node each point load acts on: the nearest, if it lies within one element.
+
+    ``corners`` (T, c) are the corner nodes of the mesh's elements, in order around each
+    element (quads or triangles; no mid-side nodes). A point farther from its
+    nearest node than the longest element side at that node is not on the structure: that
+    is an error naming the point and the distance, never a load moved to the nearest node.
+    """
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, float).reshape(-1, 3)
+    dist, near = cKDTree(nodes).query(points)
+    corners = np.asarray(corners)
+    side = np.linalg.norm(nodes[corners] - nodes[np.roll(corners, -1, axis=1)], axis=2)
+    reach = np.zeros(len(nodes))
+    np.maximum.at(reach, corners.ravel(), np.repeat(side.max(axis=1), corners.shape[1]))
+    far = np.flatnonzero(dist > reach[near] * (1 + 1e-9))
+    if far.size:
+        k = far[0]
+        raise InputError(
+            f"point load {k} at {tuple(np.round(points[k], 4))} m is {dist[k]:.4g} m from the "
+            f"structure's nearest node (elements there are {reach[near[k]]:.3g} m): "
+            "put point loads on the structure"
+        )
+    return near

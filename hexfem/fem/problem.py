@@ -7,14 +7,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..validation import check_slenderness, check_span, extent
+from ..net.orientation import require_consistent_orientation
 from ..net.polymesh import PolyMesh
-from ..net.selection import SELECTOR_HELP, corner_vertices, parse_plane, select_vertices
+from ..net.selection import (
+    SELECTOR_HELP,
+    check_selector,
+    corner_vertices,
+    parse_plane,
+    select_vertices,
+)
 
 __all__ = [
     "DOF_NAMES",
     "Structure",
     "Support",
     "Loads",
+    "check_support",
     "parse_support",
     "parse_dofs",
     "parse_loads",
@@ -58,10 +67,15 @@ class Structure:
         t = np.broadcast_to(np.asarray(self.thickness, dtype=float), (f,)).copy()
         if not np.all(np.isfinite(t)) or np.any(t <= 0):
             raise InputError(f"thickness must be positive and finite, got min {t.min()!r} m")
+        k = np.broadcast_to(np.asarray(self.kind, dtype=np.int64), (f,)).copy()
+        # pressure acts against the panel normals: the panels must agree on a side
+        require_consistent_orientation(self.mesh, "structure", faces=np.flatnonzero(k == PART_PANEL))
+        span = extent(self.mesh.vertices[np.unique(self.mesh.face_indices)])
+        check_span(span, "the structure")
+        check_slenderness(span, t)
         m = np.broadcast_to(np.asarray(self.material, dtype=np.int64), (f,)).copy()
         if m.size and (m.min() < 0 or m.max() >= len(self.materials)):
             raise InputError(f"material index out of range 0 .. {len(self.materials) - 1}")
-        k = np.broadcast_to(np.asarray(self.kind, dtype=np.int64), (f,)).copy()
         for name, arr in (("thickness", t), ("material", m), ("kind", k)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
@@ -147,6 +161,14 @@ def parse_dofs(text: str) -> tuple:
     return tuple(name in names for name in DOF_NAMES)
 
 
+def check_support(spec: str) -> None:
+    """Check the syntax of a support spec 'SEL[:DOFS]' without a mesh (InputError naming it)."""
+    sel, _, dofs = str(spec).partition(":")
+    parse_dofs(dofs or "pinned")
+    if sel.strip().lower() != "corner-edges":
+        check_selector(sel, f"support {spec!r}: selector")
+
+
 def parse_support(mesh: PolyMesh, spec: str, *, corners: np.ndarray | None = None) -> Support:
     """Parse 'SEL[:DOFS]' against a mesh into a :class:`Support` (DOFS default 'pinned').
 
@@ -219,10 +241,12 @@ def parse_loads(specs: list[str] | tuple[str, ...]) -> Loads:
         return Loads()
     self_weight, pressure, points = False, 0.0, []
     for spec in specs:
-        kind, _, value = spec.partition(":")
+        kind, sep, value = spec.partition(":")
         kind = kind.strip().lower()
         try:
             if kind in ("self-weight", "self_weight", "selfweight", "gravity"):
+                if sep or value:  # 'gravity:-5x' is not self-weight with a factor
+                    raise ValueError
                 self_weight = True
             elif kind == "pressure":
                 pressure += float(value)

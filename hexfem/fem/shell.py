@@ -31,7 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import GeometryWarning, InputError
-from .meshing import SurfaceMesh, mesh_parts, part_frames
+from .meshing import SurfaceMesh, mesh_parts, part_frames, point_load_nodes
 from .recovery import patch_recovery
 from .problem import PART_PANEL, Loads, Structure, Support
 from .results import FemResult
@@ -369,9 +369,7 @@ class ShellOperator:
             f[:, i] = np.bincount(self.conn.ravel(), weights=fe[:, :, i].ravel(), minlength=P)
         if len(loads.point_loads):
             pts = np.asarray(loads.point_loads, float)
-            from scipy.spatial import cKDTree
-
-            _, idx = cKDTree(self.surface.nodes).query(pts[:, :3])
+            idx = point_load_nodes(self.surface.nodes, self.conn, pts[:, :3])
             np.add.at(f[:, :3], idx, pts[:, 3:6])
         return f.ravel()
 

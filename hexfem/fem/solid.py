@@ -642,9 +642,9 @@ def solve_solid(
             for c in range(3):
                 f[:, c] += LinearForm(lambda v, w, c=c: -p * w.n[c] * v).assemble(fb)
     if len(loads.point_loads):
-        from scipy.spatial import cKDTree
+        from .meshing import point_load_nodes
 
-        _, near = cKDTree(solid.mid.points).query(loads.point_loads[:, :3])
+        near = point_load_nodes(solid.mid.points, solid.mid.triangles, loads.point_loads[:, :3])
         for k, m_node in enumerate(near):
             d = np.linalg.norm(nodes.proj - solid.mid.points[m_node], axis=1)
             ids = np.flatnonzero(d <= 1e-9 * size)

@@ -42,7 +42,7 @@ from .springs import (
     spring_tensions,
     springs_from_mesh,
 )
-from ..validation import number
+from ..validation import check_span, extent, number
 
 __all__ = [
     "METHODS",
@@ -294,6 +294,12 @@ def form_find(
     rise_tol = number(rise_tol, "rise_tol", positive=True)
     if rise is not None:
         rise = number(rise, "rise", positive=True)
+        span = extent(mesh.vertices[:, :2])
+        if rise > span:
+            raise InputError(f"rise {rise:g} m is larger than the net's span {span:.4g} m (its "
+                             "extent in plan): a shell rises a fraction of its span; are the "
+                             "units the same (metres)?")
+    check_span(extent(mesh.vertices), "the net")
     ids = _parse_supports(mesh, supports)
 
     t0 = time.perf_counter()

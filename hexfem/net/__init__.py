@@ -12,7 +12,8 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "SELECTOR_HELP": "selection",
     "read_mesh": "io",
     "write_obj": "io",
+    "orient_faces": "orientation",
 })
 
 __all__ = ["PolyMesh", "HexNet", "hexagon_net", "select_vertices", "corner_vertices",
-           "SELECTOR_HELP", "read_mesh", "write_obj"]
+           "SELECTOR_HELP", "read_mesh", "write_obj", "orient_faces"]

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import GeometryWarning, InputError
 from ..files import atomic_path
+from .orientation import orient_faces
 from .polymesh import PolyMesh
 
 __all__ = ["read_mesh", "read_obj", "write_obj", "format_obj"]
@@ -60,13 +62,24 @@ def read_obj(path: str | os.PathLike) -> PolyMesh:
 def read_mesh(path: str | os.PathLike) -> PolyMesh:
     """Read a polygon mesh: OBJ natively, any other format through meshio.
 
-    Unused vertices are kept (ids stay those of the file).
+    Unused vertices are kept (ids stay those of the file). Faces wound against their
+    neighbours are reversed with a :class:`~hexfem.errors.GeometryWarning` naming them (loads
+    and normals follow the winding); a non-manifold or non-orientable mesh is an InputError.
     """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"input mesh {str(path)!r} does not exist or is not a file")
-    if path.suffix.lower() == ".obj":
-        return read_obj(path)
+    mesh = read_obj(path) if path.suffix.lower() == ".obj" else _read_meshio(path)
+    mesh, flipped = orient_faces(mesh)
+    if flipped.size:
+        listed = ", ".join(map(str, flipped[:8])) + (" ..." if flipped.size > 8 else "")
+        warnings.warn(f"{path.name}: face{'s' if flipped.size > 1 else ''} {listed} "
+                      f"({flipped.size} of {mesh.n_faces}) reversed to agree with their "
+                      "neighbours' orientation", GeometryWarning, stacklevel=2)
+    return mesh
+
+
+def _read_meshio(path: Path) -> PolyMesh:
     import meshio
 
     try:

@@ -59,6 +59,13 @@ class PolyMesh:
                 f"face vertex ids must lie in [0, {v.shape[0] - 1}], "
                 f"got a range [{idx.min()}, {idx.max()}]"
             )
+        face_of = np.repeat(np.arange(sizes.size), sizes)
+        order = np.lexsort((idx, face_of))
+        repeat = (face_of[order][1:] == face_of[order][:-1]) & (idx[order][1:] == idx[order][:-1])
+        if np.any(repeat):
+            k = order[1:][np.argmax(repeat)]
+            raise InputError(f"face {face_of[k]} repeats vertex {idx[k]}: a face visits each of "
+                             "its corners once")
         object.__setattr__(self, "vertices", _readonly(v))
         object.__setattr__(self, "face_offsets", _readonly(off))
         object.__setattr__(self, "face_indices", _readonly(idx))

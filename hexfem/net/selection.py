@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import InputError
 from .polymesh import PolyMesh
 
-__all__ = ["select_vertices", "corner_vertices", "parse_plane", "SELECTOR_HELP"]
+__all__ = ["select_vertices", "corner_vertices", "parse_plane", "check_selector", "SELECTOR_HELP"]
 
 SELECTOR_HELP = (
     "'none', 'corners', 'boundary', a comma-separated list of vertex ids such as '0,5,9', "
@@ -33,6 +33,20 @@ def parse_plane(selector: str) -> tuple[int, float] | None:
     except ValueError:
         raise InputError(f"plane selector {selector!r} needs a number after '='") from None
     return "xyz".index(plane.group(1)), value
+
+
+def check_selector(selector: str, what: str = "vertex selector") -> None:
+    """Check the syntax of a vertex selector without a mesh (InputError naming it).
+
+    What a selector selects depends on the mesh; whether it is one can be told before any
+    stage runs, so that a misspelt selector fails before anything is computed or written.
+    """
+    text = str(selector).strip().lower()
+    if text in ("none", "", "corners", "boundary") or parse_plane(text) is not None:
+        return
+    ids = [t.strip() for t in text.split(",")]
+    if not all(t.isdigit() for t in ids):
+        raise InputError(f"{what} {selector!r} is not one of {SELECTOR_HELP}")
 
 
 def corner_vertices(mesh: PolyMesh, *, count: int = 3) -> np.ndarray:

@@ -38,6 +38,7 @@ KAPPA_GROWTH = 10.0  # penalty increase when |c| did not fall by DECREASE
 DECREASE = 0.25
 MAX_INNER = 50  # inner steps before an outer update is forced
 C_FLOOR = 1e-12  # constraint violation (mean edges) treated as round-off
+DEGENERATE_AREA = 1e-8  # face area / (mean edge)^2 below which a face has no plane
 STALL = 40  # iterations without halving the stationarity (once planar) before giving up
 
 
@@ -345,6 +346,18 @@ def _prepare(mesh: PolyMesh, fixed, weights, fairness) -> _Problem:
     h = float(np.mean(mesh.edge_lengths)) if mesh.n_edges else 0.0
     if not h > 0:
         raise InputError("the mesh has only zero-length edges; there is nothing to planarize")
+    if not mesh.is_manifold:
+        bad = int(np.flatnonzero(mesh.edge_face_count > 2)[0])
+        raise InputError(f"edge {tuple(int(v) for v in mesh.edges[bad])} is shared by "
+                         f"{int(mesh.edge_face_count[bad])} faces: planarization needs a manifold "
+                         "mesh (at most two faces per edge)")
+    # a face whose area is round-off against its edges has no plane to fit
+    flat = mesh.face_areas < DEGENERATE_AREA * mesh.face_mean_edge_lengths ** 2
+    if np.any(flat):
+        k = int(np.argmax(flat))
+        raise InputError(f"face {k} is degenerate: area {mesh.face_areas[k]:.3g} m² against edges "
+                         f"of {mesh.face_mean_edge_lengths[k]:.3g} m (its corners are collinear "
+                         "or coincide); remove or repair it")
     centre = mesh.vertices[used].mean(axis=0)
     N = mesh.n_vertices
     if weights is None:
