@@ -55,9 +55,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConvergenceError, ConvergenceWarning, InputError
-from .problem import Loads, Structure, Support
-from .results import FemResult
+from ...errors import ConvergenceError, ConvergenceWarning, InputError
+from ..problem import Loads, Structure, Support
+from ..results import FemResult
 
 __all__ = [
     "SAFETY",
@@ -387,7 +387,7 @@ def _reflex_corners(mesh, *, angle: float = 1e-3, fold: float = 1e-3) -> np.ndar
     whose faces all lie in one plane (fold angles below ``fold`` rad) are left out: there the
     material is continuous and the corner of a part's outline is not a corner of the plate.
     """
-    from ..planarization.stage import face_convexity
+    from ...planarization.stage import face_convexity
 
     conv = face_convexity(mesh, angle_tol=float(np.sin(np.pi * angle)))
     corner_v = mesh.face_indices
@@ -513,7 +513,7 @@ def quantities(result: FemResult, singular: SingularSet) -> dict:
         ``RIM_HOT`` of the largest, 0 if none: the rims are resolved when it is at most
         ``RIM_RESOLVED`` times the radius).
     """
-    from .adapt import _corner_cells, stress_indicator, von_mises_nodal
+    from ..adapt import _corner_cells, stress_indicator, von_mises_nodal
 
     vm = von_mises_nodal(result)
     pts = np.asarray(result.points)
@@ -726,8 +726,8 @@ def default_start_size(structure: Structure) -> float:
 
 def _solve(choice: ModelChoice, structure, supports, loads, *, h, size_field, solver):
     if choice.model == "shell":
-        from .meshing import mesh_parts
-        from .shell import solve_shell
+        from ..meshing import mesh_parts
+        from ..shell import solve_shell
 
         t0 = time.perf_counter()
         surface = mesh_parts(structure.mesh, mesh_size=h, element="quad", size_field=size_field)
@@ -735,7 +735,7 @@ def _solve(choice: ModelChoice, structure, supports, loads, *, h, size_field, so
         res = solve_shell(structure, supports, loads, surface=surface, solver=solver)
         res.timings["mesh"] = t_mesh  # gmsh and the size field
         return res
-    from .solid import solve_solid
+    from ..solid import solve_solid
 
     return solve_solid(structure, supports, loads, mesh_size=h, order=choice.order)
 
@@ -920,7 +920,7 @@ def targeted_analysis(
     rows, results, pilot = [], [], {}
     field_ref = None
     if refine == "adaptive":
-        from .adapt import refinement_field
+        from ..adapt import refinement_field
 
         t0 = time.perf_counter()
         res = _solve(choice, structure, supports, loads, h=h0, size_field=None, solver=solver)
