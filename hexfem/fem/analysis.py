@@ -159,7 +159,7 @@ def analyze(
         res = _run_model(model, structure, supports, loads, mesh_size=mesh_size, order=order, solver=solver,
                          layers=layers)
     else:
-        from .accuracy import targeted_analysis
+        from .accuracy.sequence import targeted_analysis
 
         targeted = targeted_analysis(
             structure, supports, loads, tol=tol, stress_tol=stress_tol, model=model,

@@ -20,7 +20,9 @@ from dataclasses import dataclass
 
 
 from ..errors import InputError
-from .accuracy import QUANTITIES, SingularSet, grid_convergence, quantities
+from .accuracy.gci import grid_convergence
+from .accuracy.measures import QUANTITIES, quantities
+from .accuracy.singular import SingularSet
 
 __all__ = ["ModelComparison", "compare_models", "mark_front", "sequence_reference", "wall_time"]
 
@@ -105,7 +107,7 @@ def sequence_reference(targeted, structure, supports, loads, singular=None):
     dofs : int
         DOFs of the finer mesh.
     """
-    from .accuracy import representative_size
+    from .accuracy.measures import representative_size
     from .meshing import mesh_parts
     from .shell import solve_shell
 
@@ -157,7 +159,8 @@ def compare_models(
     progress : callable, optional
         Called with a line per run.
     """
-    from .accuracy import default_start_size, representative_size
+    from .accuracy.measures import representative_size
+    from .accuracy.sequence import default_start_size
     from .shell import solve_shell
     from .solid import solve_solid
 
