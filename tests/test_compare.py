@@ -47,22 +47,36 @@ def test_rows_hold_the_sequence_the_alternatives_and_the_chosen_mesh(comparison)
 
 
 def test_errors_against_each_models_reference(comparison):
-    # The shell's reference (the sequence one graded mesh further) lies within 0.5 % of the
-    # closed form (0.00126532 q a^4 / D, [TW] with Taylor & Govindjee's digits; Mindlin adds
-    # about +0.2 % at a/t = 100); every error is |value / reference - 1| of its model's reference, and two
-    # TetP2 meshes cannot give a converged limit, so the solids are measured against the
-    # shell's (no model difference reported).
+    # The shell's reference (the sequence one graded mesh further) against the closed forms
+    # of the clamped square plate, [TW] Table 35 (nu = 0.3): centre deflection
+    # 0.00126532 q a^4 / D (Taylor & Govindjee's digits) and edge-middle moment
+    # M = 0.0513 q a^2, whose surface stress sigma = 6 M / t^2 (with sigma_y = nu sigma_x at
+    # the clamped edge) has the von Mises value sigma sqrt(1 - nu + nu^2). Mindlin adds about
+    # +0.2 % to the deflection at a/t = 100.
     _, cmp, w_ref = comparison
+    a, t, q = 1.0, 0.01, 1000.0
+    s_ref = 6 * 0.0513 * q * a**2 / t**2 * np.sqrt(1 - NU + NU**2)
     ref = cmp.references["shell"]
-    assert ref["max_displacement_m"] == pytest.approx(w_ref, rel=5e-3)
-    for r in cmp.rows + [cmp.chosen]:
-        rr = cmp.references[r["model"]]
-        assert r["error_max_displacement"] == pytest.approx(abs(r["max_displacement_m"] / rr["max_displacement_m"] - 1))
-        assert r["error_max_von_mises"] == pytest.approx(abs(r["max_von_mises_pa"] / rr["max_von_mises_pa"] - 1))
-        assert r["error"] == max(r["error_max_displacement"], r["error_max_von_mises"])
+    d_ref = abs(ref["max_displacement_m"] / w_ref - 1)
+    d_sig = abs(ref["max_von_mises_pa"] / s_ref - 1)
+    assert d_ref < 5e-3 and d_sig < 1e-2  # measured 0.08 % and 0.25 %
+    # every reported error is the error against the closed form, up to how far the model's
+    # reference is from it (|e_ref - e_closed| <= (1 + e) d for e = |v / r - 1|, d = |r / c - 1|);
+    # two TetP2 meshes cannot give a converged limit, so the solids use the shell's reference
     assert cmp.references["solid"] == cmp.references["shell"] and cmp.model_difference == {}
-    # the chosen mesh meets the sequence's tolerance against the finer reference too
-    assert cmp.chosen["error"] < 0.05
+    for r in cmp.rows + [cmp.chosen]:
+        e_w = abs(r["max_displacement_m"] / w_ref - 1)
+        e_s = abs(r["max_von_mises_pa"] / s_ref - 1)
+        assert abs(r["error_max_displacement"] - e_w) <= (1 + e_w) * d_ref + 1e-12, r["series"]
+        assert abs(r["error_max_von_mises"] - e_s) <= (1 + e_s) * d_sig + 1e-12, r["series"]
+        assert r["error"] == max(r["error_max_displacement"], r["error_max_von_mises"])
+    # uniform refinement reduces both models' errors; the chosen mesh meets the sequence's
+    # tolerance against the closed forms too
+    for series in ("shell MITC4, uniform", "solid TetP2, uniform"):
+        coarse, fine = [r for r in cmp.rows if r["series"] == series]
+        assert fine["error"] < coarse["error"]
+    assert abs(cmp.chosen["max_displacement_m"] / w_ref - 1) < 0.05
+    assert abs(cmp.chosen["max_von_mises_pa"] / s_ref - 1) < 0.05
 
 
 def test_front_over_the_alternatives_and_the_chosen_mesh(comparison):

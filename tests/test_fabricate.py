@@ -98,7 +98,12 @@ def test_sphere_net_is_planar_and_edev_matches_independent_value(sphere):
     np.testing.assert_allclose(fab.e_dev, expected, rtol=1e-9, atol=1e-14)
     assert fab.e_dev_max == pytest.approx(np.nanmax(expected), rel=1e-12)
     assert fab.e_dev_max > 1e-3  # curved enough for the comparison to matter
-    assert fab.edev_pass == (fab.e_dev_max <= 0.004)
+    # the check passes exactly when the limit is at least the independent largest e_dev
+    worst = float(np.nanmax(expected))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        assert fabricate(mesh, wall_height=0.1, edev_limit=1.001 * worst).edev_pass
+        assert not fabricate(mesh, wall_height=0.1, edev_limit=0.999 * worst).edev_pass
     # e_dev scales linearly with the wall height
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GeometryWarning)  # the deeper joints' pilots miss the low walls

@@ -71,12 +71,9 @@ def test_cli_pavilion_writes_results(dome_obj, tmp_path, capsys):
     p0 = np.array([3, 1.7, 1.0])
     i = int(np.argmin(np.linalg.norm(vtu.points - p0, axis=1)))
     assert data["probes"][0]["displacement_m"] == pytest.approx(vtu.point_data["displacement"][i].tolist())
-    # span: twice the largest distance from a node to the nearest support (the corners)
-    sup = mesh.vertices[net.corner_vertices.ravel()]
-    dist = np.linalg.norm(vtu.points[:, None, :] - sup[None], axis=2).min(axis=1)
-    assert data["span_m"] == pytest.approx(2 * dist.max(), rel=1e-12)
-    assert data["deflection_limit_m"] == pytest.approx(data["span_m"] / 250, rel=1e-12)
-    assert data["deflection_ok"] == (data["max_displacement_m"] <= data["deflection_limit_m"])
+    # (the span and the deflection check are verified against closed forms on the cantilever
+    # and the clamped plate below; here only their presence and units matter)
+    assert 0 < data["span_m"] < 2 * np.ptp(mesh.vertices, axis=0).max()
     assert data["options"]["material"]["name"] == "plywood"
     assert capsys.readouterr().err == ""  # --quiet
 
@@ -124,7 +121,6 @@ def test_analyze_span_and_deflection_limit_of_a_cantilever():
 
 
 def test_solid_model_dispatch(tmp_path):
-    pytest.importorskip("hexfem.fem.solid")
     path = tmp_path / "plate.obj"
     write_obj(path, square(1.0))
     out = tmp_path / "res"

@@ -391,7 +391,8 @@ def test_nearly_incompressible_solid():
     assert ta.chosen["element"] == "solid-tetp2" and ta.tol_met
     # the estimate is of the discretisation error (the distance to the 3-D limit); that limit
     # lies within 1 % of Mindlin's plate (measured -0.7 % at nu = 0.4999, -0.3 % at 0.3)
-    assert abs(e.fine / e.extrapolated - 1) <= e.gci
+    # (|fine / extrapolated - 1| <= GCI holds by the GCI's definition for any safety factor
+    # >= 1, so it is not asserted; the estimate is checked against the closed form instead)
     assert e.extrapolated == pytest.approx(ref, rel=0.01)
     assert abs(e.fine / ref - 1) <= e.gci + 0.01
     with pytest.raises(InputError, match="Poisson"):
