@@ -214,8 +214,10 @@ def test_matches_an_independent_scipy_solve(make, fixed, weighted):
     r = quiet(planarize, mesh, fixed=fixed or None, weights=w, tol=1e-12)
     q_ref, obj_ref = scipy_planarize(mesh, fixed=ids, weights=w)
     ww = np.ones(mesh.n_vertices) if w is None else w
-    assert float(np.sum(ww * r.closeness_m**2)) == pytest.approx(obj_ref, rel=1e-6)
-    np.testing.assert_allclose(r.vertices, q_ref, atol=1e-5 * float(mesh.edge_lengths.mean()))
+    # measured: objectives 3e-11 / 2e-12 apart, vertices 2e-8 / 2e-7 of the mean edge (SLSQP
+    # stops on its ftol = 1e-13 where the objective is flat, so positions agree less closely)
+    assert float(np.sum(ww * r.closeness_m**2)) == pytest.approx(obj_ref, rel=1e-9)
+    np.testing.assert_allclose(r.vertices, q_ref, atol=2e-6 * float(mesh.edge_lengths.mean()))
     assert r.planarity_max < 1e-12
 
 
