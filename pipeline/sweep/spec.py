@@ -23,8 +23,8 @@ import numpy as np
 from hexfem.errors import ConvergenceError, InputError
 from hexfem.files import atomic_dir, atomic_path, to_jsonable, write_json
 
-from .runner import Run, Stage, cached_stage, stage_keys
-from .scene import Scene, load_scene, scene_from_dict
+from ..runner import Run, Stage, cached_stage, stage_keys
+from ..scene import Scene, load_scene, scene_from_dict
 
 __all__ = [
     "Variant",
@@ -45,7 +45,7 @@ __all__ = [
 ]
 
 log = logging.getLogger("hexfem")
-TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
+TEMPLATE_DIR = Path(__file__).resolve().parent.parent / "templates"
 
 # Columns of the table, in this order; metrics the pipeline adds later are appended after them.
 METRIC_COLUMNS = ("panels", "mass_kg", "max_utilisation", "max_deflection_m", "deflection_limit_m",
@@ -378,7 +378,7 @@ def _stage_task(stage: Stage, params: dict, key: str, cache_dir: str | None,
 def _variant_task(scene: Scene, vid: str, overrides: dict, out_dir: str, names: list,
                   keys: dict, reports: bool, *results: StageResult) -> dict:
     """Metrics, checks and the report of one variant; writes variants/<id>/metrics.json last."""
-    from .reporting import build_report, run_metrics
+    from ..reporting import build_report, run_metrics
 
     run = Run()
     for name, res in zip(names, results):
@@ -671,7 +671,7 @@ def run_sweep(
     reports : bool
         Write each variant's report (figures, HTML, PDF) beside its metrics.
     """
-    from .stages import pipeline_stages
+    from ..stages import pipeline_stages
 
     t0 = time.perf_counter()
     say = progress or log.info
@@ -920,7 +920,7 @@ def write_summary(result: SweepResult) -> dict[str, Path]:
         "records": list(result.records.values()),
         "files": {k: v.name for k, v in files.items()},
     }
-    from .common import versions
+    from ..common import versions
 
     summary["versions"] = versions()
     write_json(files["json"], to_jsonable(summary))
