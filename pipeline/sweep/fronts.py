@@ -1,0 +1,60 @@
+"""Which variants pass their checks, and the Pareto fronts of mass against utilisation and e_dev."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..scene import Scene
+
+
+def variant_failures(scene: Scene, metrics: dict) -> list[str]:
+    """Why a computed variant does not pass (empty: it passes).
+
+    Utilisation above 1, deflection above its limit, e_dev above ``fabricate.edev_limit``,
+    or ``metrics['passed']`` false; metrics that are None (stage not run) are not checked.
+    """
+    out = []
+    u = metrics.get("max_utilisation")
+    if u is not None and not u <= 1.0:
+        out.append(f"max utilisation {u:.3g} > 1")
+    d, lim = metrics.get("max_deflection_m"), metrics.get("deflection_limit_m")
+    if d is not None and lim is not None and not d <= lim:
+        out.append(f"deflection {d * 1e3:.3g} mm > limit {lim * 1e3:.3g} mm")
+    e = metrics.get("e_dev_max_m")
+    if e is not None and not e <= scene.fabricate.edev_limit:
+        out.append(f"e_dev {e * 1e3:.3g} mm > limit {scene.fabricate.edev_limit * 1e3:.3g} mm")
+    if metrics.get("passed") is False and not out:
+        out.append("a report check failed")
+    return out
+
+
+def pareto_front(x: Sequence[float], y: Sequence[float]) -> np.ndarray:
+    """Mask of the points not dominated when minimising both ``x`` and ``y`` (NaN: never)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    le = (x[None, :] <= x[:, None]) & (y[None, :] <= y[:, None])  # [i, j]: j at least as good
+    lt = (x[None, :] < x[:, None]) | (y[None, :] < y[:, None])
+    dominated = (le & lt & ok[None, :]).any(axis=1)
+    return ok & ~dominated
+
+
+
+def variant_fronts(records: Sequence[dict]) -> dict[str, np.ndarray]:
+    """Per front (``pareto_utilisation``, ``pareto_e_dev``), the mask of the records on it.
+
+    Mass against the largest utilisation and against e_dev, over the variants that pass.
+    """
+    recs = list(records)
+    passing = [r["status"] == "ok" for r in recs]  # the front of the designs that pass
+
+    def col(name):
+        return [r.get("metrics", {}).get(name) if ok else None for r, ok in zip(recs, passing)]
+
+    mass = np.array([np.nan if m is None else m for m in col("mass_kg")], float)
+    fronts = {}
+    for name, ykey in (("pareto_utilisation", "max_utilisation"), ("pareto_e_dev", "e_dev_max_m")):
+        y = np.array([np.nan if m is None else m for m in col(ykey)], float)
+        fronts[name] = pareto_front(mass, y) if len(recs) else np.zeros(0, bool)
+    return fronts
