@@ -12,6 +12,7 @@ import numpy as np
 
 from hexfem.report.render import View, render_field, render_mesh
 from hexfem.report.document import Check, Figure, ReportContent, Section, write_report
+from hexfem.report.numbers import format_number as fmt
 
 from .common import versions
 from .runner import Run
@@ -22,23 +23,11 @@ __all__ = ["build_report"]
 log = logging.getLogger("hexfem")
 
 
-def fmt(x, digits: int = 4) -> str:
-    """Numbers for tables: 4 significant digits, integers as they are."""
-    if isinstance(x, (bool, np.bool_)):
-        return "yes" if x else "no"
-    if isinstance(x, (int, np.integer)):
-        return f"{int(x):,}"
-    if isinstance(x, (float, np.floating)):
-        return f"{float(x):.{digits}g}"
-    return str(x)
-
-
 def _scene_section(scene: Scene) -> Section:
     tables = []
     for name, value in scene.to_dict().items():
         if isinstance(value, dict):
-            rows = tuple((k, fmt(v) if not isinstance(v, list) else ", ".join(map(str, v)))
-                         for k, v in value.items())
+            rows = tuple((k, fmt(v)) for k, v in value.items())
             tables.append((f"[{name}]", ("parameter", "value"), rows))
     return Section("Scene parameters", text=scene.description, tables=tuple(tables))
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from typing import Any
 
 from hexfem.files import atomic_path, to_jsonable, write_json
+from hexfem.report.numbers import format_number
 
 from .fronts import variant_fronts
 from .tasks import SweepResult
@@ -37,18 +37,6 @@ def _rows(result: SweepResult) -> tuple[list[str], list[dict]]:
         row["report"] = r.get("files", {}).get("html", "")
         rows.append(row)
     return list(rows[0]) if rows else [], rows
-
-
-def _csv_value(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, list):
-        return " ".join(map(str, v))
-    return str(v)
 
 
 def _pareto_plot(rows: list[dict], ykey: str, ylabel: str, front: str, limit, path: Path,
@@ -103,7 +91,8 @@ def write_summary(result: SweepResult) -> dict[str, Path]:
         w = csv.writer(fh)
         w.writerow(columns)
         for row in rows:
-            w.writerow([_csv_value(row[c]) for c in columns])
+            w.writerow([format_number(row[c], None, none="", true="true", false="false", sep=" ")
+                        for c in columns])
     limits = {r.scene.fabricate.edev_limit for r in result.spec.variants if r.scene}
     plots = []
     for name, ykey, label, front, limit, scale in (
@@ -151,7 +140,7 @@ def write_summary(result: SweepResult) -> dict[str, Path]:
     write_json(files["json"], to_jsonable(summary))
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATE_DIR),
                              autoescape=jinja2.select_autoescape(["html", "j2"]))
-    env.filters["num"] = _fmt
+    env.filters["num"] = lambda v: format_number(v, none="–", false="")
     html = env.get_template("sweep.html.j2").render(
         s=summary, columns=columns, rows=rows, varied=list(result.spec.keys),
         metric_columns=[c for c in columns if c not in ("variant", "status", "reason", "report",
@@ -162,18 +151,3 @@ def write_summary(result: SweepResult) -> dict[str, Path]:
     with atomic_path(files["html"]) as tmp:
         tmp.write_text(html)
     return files
-
-
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "–"
-    if isinstance(v, bool):
-        return "yes" if v else ""
-    if isinstance(v, int):
-        return f"{v:,}"
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, list):
-        return ", ".join(map(str, v))
-    return str(v)
-
