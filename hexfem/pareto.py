@@ -20,9 +20,7 @@ def pareto_front(cost, error) -> np.ndarray:
     if c.shape != e.shape:
         raise InputError(f"pareto_front needs as many costs as errors, got {c.size} and {e.size}")
     ok = np.isfinite(c) & np.isfinite(e)
-    front = np.zeros(c.size, dtype=bool)
-    idx = np.flatnonzero(ok)
-    for i in idx:
-        better = (c[idx] <= c[i]) & (e[idx] <= e[i]) & ((c[idx] < c[i]) | (e[idx] < e[i]))
-        front[i] = not np.any(better)
-    return front
+    # [i, j]: point j is at least as good as i in both, and better in one
+    le = (c[None, :] <= c[:, None]) & (e[None, :] <= e[:, None])
+    lt = (c[None, :] < c[:, None]) | (e[None, :] < e[:, None])
+    return ok & ~(le & lt & ok[None, :]).any(axis=1)

@@ -36,8 +36,8 @@ from pipeline.sweep import (
     variant_failures,
 )
 
-distributed = pytest.importorskip("distributed")
-import cloudpickle  # noqa: E402  (a dependency of distributed)
+import cloudpickle  # noqa: E402  (a dependency of distributed: the sweep extra, which make setup installs)
+import distributed  # noqa: E402,F401  (missing: the suite fails here, it does not skip)
 
 # Functions of this module (the counting and failing stages) travel to the dask workers by
 # value: the workers cannot import a test module.
@@ -171,6 +171,10 @@ def test_product_ids_and_invalid_combinations():
     ({"grid.m": [6]}, "unknown scene parameter 'grid.m'; [grid] has n, side"),
     ({"colour.n": [6]}, "use SECTION.KEY with SECTION one of grid"),
     ({"grid.n": parse_values("6:12:5")}, "grid.n is an integer parameter; 7.5 is not an integer"),
+    # millimetres typed with their unit: a word, not a number (exit 2, not a variant failure)
+    ({"fabricate.panel_thickness": parse_values("12mm")},
+     "fabricate.panel_thickness is a number (SI units: metres, newtons); '12mm' is not"),
+    ({"formfind.invert": parse_values("1")}, "formfind.invert is true or false; 1 is not"),
 ])
 def test_bad_keys_are_input_errors(vary, fragment):
     with pytest.raises(InputError) as info:
@@ -412,6 +416,17 @@ def test_command_line_errors(tmp_path, capsys, monkeypatch):
     with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
         code, err = hexfem_here("sweep", "tiny.toml", "--scheduler", "tcp://127.0.0.1:9", "-o", "bad3")
     assert code == 2 and "cannot connect" in err and not (tmp_path / "bad3").exists()
+    code, err = hexfem_here("sweep", "tiny.toml", "--vary", "fabricate.panel_thickness=12mm",
+                            "-o", "bad4")
+    assert code == 2 and "'12mm' is not" in err and not (tmp_path / "bad4").exists()
+
+
+def test_a_sweep_without_distributed_says_what_to_install(monkeypatch):
+    from pipeline.sweep.cluster import start_local_cluster
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    with pytest.raises(InputError, match=r"pip install 'hexfem\[sweep\]'.*--serial"):
+        start_local_cluster(1)
 
 
 def test_interrupted_sweep_writes_what_it_has_and_resumes(four, tmp_path):

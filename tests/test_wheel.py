@@ -36,7 +36,12 @@ image_size = [320, 240]
 """
 
 
+#: The environment of every command: no PYTHONPATH, so nothing but the wheel provides hexfem.
+ENV = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+
+
 def _run(cmd, **kw):
+    kw.setdefault("env", ENV)
     proc = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
     assert proc.returncode == 0, f"{cmd}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
     return proc
@@ -75,13 +80,12 @@ def test_installed_wheel_runs_a_scene_outside_the_checkout(wheel, tmp_path):
     work = tmp_path / "elsewhere"
     work.mkdir()
     (work / "wheel.toml").write_text(SCENE)
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     where = _run([python, "-c", "import hexfem, pipeline; print(hexfem.__file__); "
-                  "print(pipeline.__file__)"], cwd=work, env=env).stdout.split()
+                  "print(pipeline.__file__)"], cwd=work).stdout.split()
     assert all(Path(p).is_relative_to(site) for p in where), where
 
     proc = subprocess.run([venv / "bin" / "hexfem", "run", "wheel.toml", "-o", "out", "--quiet"],
-                          capture_output=True, text=True, cwd=work, env=env)
+                          capture_output=True, text=True, cwd=work, env=ENV)
     assert proc.returncode in (0, 1), proc.stderr  # 1: an honest FAIL verdict, report written
     out = work / "out"
     for name in ("report.html", "report.pdf", "summary.json", "results.vtu"):

@@ -14,8 +14,7 @@ def start_local_cluster(n_workers: int | None = None):
     One thread per worker; no dashboard (its HTTP endpoint, which dask always starts, on a
     free local port). Returns ``(client, cluster)``; close both when done.
     """
-    from distributed import Client, LocalCluster
-
+    Client, LocalCluster = _distributed("Client", "LocalCluster")
     n_workers = n_workers or _cpus()
     # dask gives each worker one BLAS thread; Mesa's software renderer (the reports' figures)
     # gets the worker's share of the CPUs too, instead of one thread per CPU in every worker
@@ -27,9 +26,19 @@ def start_local_cluster(n_workers: int | None = None):
         return Client(cluster), cluster
 
 
-def _connect(address: str):
-    from distributed import Client
+def _distributed(*names: str):
+    """Names from dask.distributed, or one clear error when the ``sweep`` extra is missing."""
+    try:
+        import distributed
+    except ImportError:
+        raise InputError("hexfem sweep runs on dask.distributed, which is not installed: "
+                         "pip install 'hexfem[sweep]' (make setup installs it), or pass "
+                         "--serial") from None
+    return tuple(getattr(distributed, n) for n in names)
 
+
+def _connect(address: str):
+    (Client,) = _distributed("Client")
     try:
         return Client(address)  # timeout: dask config distributed.comm.timeouts.connect
     except (OSError, TimeoutError, ValueError) as exc:

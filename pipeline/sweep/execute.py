@@ -12,7 +12,7 @@ from typing import Any, Callable
 from hexfem.errors import InputError
 
 from ..runner import Stage, stage_keys
-from .cluster import _connect, _cpus, _describe, _quiet_dask, start_local_cluster
+from .cluster import _connect, _cpus, _describe, _distributed, _quiet_dask, start_local_cluster
 from .outputs import write_summary
 from .spec import SweepSpec
 from .tasks import (SweepResult, _failure, _record, _resumable, _stage_task, _task_key, _variant_task,
@@ -71,8 +71,7 @@ def _run_serial(todo, stages, cache_dir, out_dir, reports, on_done) -> None:
 
 def _run_dask(client, todo, stages, cache_dir, out_dir, reports, on_done) -> int:
     """Submit one task per distinct (stage, key) and one per variant; collect as they finish."""
-    from distributed import wait
-
+    (wait,) = _distributed("wait")
     # one token per sweep: a cluster still holding an earlier sweep's results under the same
     # task keys would otherwise hand them back (flagged as computed then, not loaded now)
     token = hashlib.sha256(f"{cache_dir or out_dir}-{uuid.uuid4()}".encode()).hexdigest()[:8]

@@ -6,6 +6,8 @@ from typing import Sequence
 
 import numpy as np
 
+from hexfem.pareto import pareto_front
+
 from ..scene import Scene
 
 
@@ -28,17 +30,6 @@ def variant_failures(scene: Scene, metrics: dict) -> list[str]:
     if metrics.get("passed") is False and not out:
         out.append("a report check failed")
     return out
-
-
-def pareto_front(x: Sequence[float], y: Sequence[float]) -> np.ndarray:
-    """Mask of the points not dominated when minimising both ``x`` and ``y`` (NaN: never)."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    ok = np.isfinite(x) & np.isfinite(y)
-    le = (x[None, :] <= x[:, None]) & (y[None, :] <= y[:, None])  # [i, j]: j at least as good
-    lt = (x[None, :] < x[:, None]) | (y[None, :] < y[:, None])
-    dominated = (le & lt & ok[None, :]).any(axis=1)
-    return ok & ~dominated
-
 
 
 def variant_fronts(records: Sequence[dict]) -> dict[str, np.ndarray]:

@@ -101,6 +101,13 @@ def _coerce(key: str, values: list, default: Any) -> list:
     as floats; duplicates removed."""
     out, seen = [], set()
     for v in values:
+        number = isinstance(v, (int, float)) and not isinstance(v, bool)
+        if isinstance(default, bool) and not isinstance(v, bool):
+            raise InputError(f"{key} is true or false; {v!r} is not")
+        if isinstance(default, (int, float)) and not isinstance(default, bool) and not number:
+            raise InputError(f"{key} is a number (SI units: metres, newtons); {v!r} is not")
+        if isinstance(default, str) and not isinstance(v, str):
+            raise InputError(f"{key} is a word; {v!r} is not")
         if isinstance(default, int) and not isinstance(default, bool) and isinstance(v, float):
             if not v.is_integer():
                 raise InputError(f"{key} is an integer parameter; {v!r} is not an integer")
