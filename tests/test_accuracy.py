@@ -600,7 +600,10 @@ def test_joint_submodel_of_a_dome_joint_matches_the_shell():
     u_shell, _ = shell_field_at(g, res.points[sel])
     scale = np.linalg.norm(u_shell, axis=1).max()
     assert np.all(np.linalg.norm(res.displacement[sel] - u_shell, axis=1) < 0.01 * scale)
-    assert 0.3 < j.summary["stress_ratio_to_global"] < 3.0
+    # no holes here: the sub-model is the shell's own structure in 3-D, so its largest stress
+    # agrees with the shell's in the same region to the two meshes' discretisation (measured
+    # +2.8 %; a wrong cut, load or material would be off by tens of percent)
+    assert j.summary["stress_ratio_to_global"] == pytest.approx(1.0, abs=0.10)
     assert j.summary["dofs"] < 60_000
 
 
