@@ -128,11 +128,9 @@ def assembly_vs_skfem(h=0.05, size=0.025):
 
 
 def solvers(h=0.05, size=0.035):
-    """PARDISO (Cholesky) against SuperLU on the same free-free matrix."""
-    import scipy.sparse as sp
-    from scipy.sparse.linalg import splu
-
+    """PARDISO (Cholesky) against SuperLU on the same free-free matrix (through hexfem.linalg)."""
     import hexfem.fem.solid as solid_mod
+    from hexfem import linalg
 
     captured = {}
     orig = solid_mod._solve_spd
@@ -150,19 +148,13 @@ def solvers(h=0.05, size=0.035):
         solid_mod._solve_spd = orig
     a, b = captured["a"], captured["b"]
     rows = []
-    solver = solid_mod._pardiso()
-    if solver is not None:
+    methods = (("pardiso-cholesky", "pardiso"),) if linalg.pardiso_available() else ()
+    for label, method in methods + (("scipy-superlu", "splu"),):
         t0 = time.perf_counter()
-        up = sp.triu(a, format="csr")
-        up.sort_indices()
-        x = solver.solve(up, b)
-        solver.free_memory(everything=True)
-        rows.append({"solver": "pardiso-cholesky", "time_s": time.perf_counter() - t0,
+        with linalg.factorize(a, method=method) as factor:
+            x = factor.solve(b)
+        rows.append({"solver": label, "time_s": time.perf_counter() - t0,
                      "relative_residual": float(np.linalg.norm(a @ x - b) / np.linalg.norm(b))})
-    t0 = time.perf_counter()
-    x = splu(a.tocsc()).solve(b)
-    rows.append({"solver": "scipy-superlu", "time_s": time.perf_counter() - t0,
-                 "relative_residual": float(np.linalg.norm(a @ x - b) / np.linalg.norm(b))})
     for r in rows:
         r["time_ratio_to_first"] = r["time_s"] / rows[0]["time_s"]
         print(f"  solver {r['solver']:16s} {a.shape[0]} dofs  {r['time_s']:.2f} s"

@@ -17,7 +17,7 @@ grid, selectors, mesh files) <- ``formfinding`` <- ``planarization`` <- ``fabric
 """
 
 from ._lazy import lazy_exports
-from .errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError
+from .errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError, SingularSystemError
 
 # The stages (and the mesh types, which need scipy.sparse) load on first use, so that
 # importing one module of hexfem (or starting the command line) does not import every stage.
@@ -58,6 +58,7 @@ __all__ = [
     "Material",
     "Planarized",
     "PolyMesh",
+    "SingularSystemError",
     "Structure",
     "Support",
     "analyze",

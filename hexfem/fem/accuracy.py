@@ -298,11 +298,13 @@ def condition_estimate(K) -> dict:
         'condition_1norm', 'pivot_ratio', 'n', and 'digits_lost' (log10 of the condition).
     """
     import scipy.sparse as sp
-    from scipy.sparse.linalg import LinearOperator, onenormest, splu
+    from scipy.sparse.linalg import LinearOperator, onenormest
+
+    from ..linalg import superlu_ldl
 
     K = sp.csc_matrix(K)
     n = K.shape[0]
-    lu = splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    lu = superlu_ldl(K)
     inv = LinearOperator((n, n), matvec=lu.solve, rmatvec=lambda b: lu.solve(b, trans="T"), dtype=float)
     norm = float(abs(K).sum(axis=0).max())
     cond = norm * float(onenormest(inv))

@@ -8,17 +8,18 @@ loads spread over the through-thickness line nearest to the given point.
 from __future__ import annotations
 
 import logging
-import threading
 import time
 from typing import Sequence
 
 import numpy as np
 import scipy.sparse as sp
 
-from ..errors import ConvergenceError, InputError
+from .. import linalg
+from ..errors import InputError, SingularSystemError
 from .problem import PART_PANEL, Loads, Structure, Support
 from .results import FemResult
 from .solid_mesh import ThinSolidMesh, thin_solid_mesh
+from .solve import MECHANISM_HINT
 
 __all__ = [
     "solve_solid",
@@ -308,95 +309,37 @@ def _rigid_rank(points: np.ndarray, node: np.ndarray, direction: np.ndarray) -> 
 
 
 # ----------------------------------------------------------------------------- solver
-_PARDISO: list = []  # one PyPardisoSolver per process: its constructor searches sys.prefix
-_PARDISO_LOCK = threading.Lock()
+#: ``solver['name']`` of a solid result, per linalg method.
+_SOLVER_NAMES = {"pardiso": "pypardiso (MKL PARDISO, Cholesky)", "splu": "scipy SuperLU"}
 
 
-def _pardiso():
-    """The cached pypardiso solver (SPD, mtype 2), or None when pypardiso is missing."""
-    if not _PARDISO:
-        try:
-            from pypardiso import PyPardisoSolver
-        except ImportError:  # pragma: no cover - depends on the environment
-            _PARDISO.append(None)
-        else:
-            _PARDISO.append(PyPardisoSolver(mtype=2))
-    return _PARDISO[0]
-
-
-class _Factor:
-    """A direct factorization of an SPD matrix: ``solve(b)``, then ``close()``."""
-
-    def __init__(self, a: sp.csr_matrix):
-        self.solver = _pardiso()
-        if self.solver is None:  # pragma: no cover - depends on the environment
-            from scipy.sparse.linalg import splu
-
-            self.name = "scipy SuperLU"
-            self._lu = splu(a.tocsc())
-            return
-        self.name = "pypardiso (MKL PARDISO, Cholesky)"
-        self.upper = sp.triu(a, format="csr")
-        self.upper.sort_indices()
-        try:
-            self.solver.factorize(self.upper)
-        except Exception as exc:  # zero pivot: singular or indefinite
-            self.close()
-            raise ConvergenceError(
-                f"the direct solver failed ({exc}); the supports probably leave a mechanism"
-            ) from None
-
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        if self.solver is None:  # pragma: no cover
-            return self._lu.solve(b)
-        return self.solver.solve(self.upper, b)
-
-    def close(self) -> None:
-        if self.solver is not None:
-            self.solver.free_memory(everything=True)
-
-
-def _solve_spd(a: sp.csr_matrix, b: np.ndarray, residual=None, *, steps: int = 3) -> tuple[np.ndarray, dict]:
+def _solve_spd(a: sp.csr_matrix, b: np.ndarray, residual=None, *,
+               steps: int = linalg.REFINEMENT_STEPS) -> tuple[np.ndarray, dict]:
     """Direct solve of a symmetric positive definite system, refined and checked.
 
     ``residual(x)`` returns b - A x evaluated accurately (default: with ``a``). For a thin
     solid, ``a @ x`` in floating point loses about eps |A| |x|, far more than the loads at
     the nodes; the model passes an element-level residual in difference form instead, and up
     to ``steps`` rounds of iterative refinement drive that residual down. The pass/fail test
-    is the normwise backward error.
+    is the normwise backward error against ``linalg.BACKWARD_LIMIT``
+    (:func:`hexfem.linalg.solve_refined`); pardiso when installed, else SuperLU.
+
+    Raises
+    ------
+    SingularSystemError
+        When the factorisation fails or the backward error exceeds the limit.
     """
-    residual = residual or (lambda x: b - a @ x)
-    norm_a = float(abs(a).sum(axis=1).max())
-    norm_b = max(float(np.linalg.norm(b)), 1e-300)
-    with _PARDISO_LOCK:
-        factor = _Factor(a)
-        try:
-            x = factor.solve(b)
-            info: dict = {"name": factor.name}
-            r = residual(x) if np.all(np.isfinite(x)) else np.full_like(b, np.inf)
-            done = 0
-            for _ in range(steps):
-                if not np.all(np.isfinite(r)) or np.linalg.norm(r) <= 1e-15 * norm_b:
-                    break
-                x2 = x + factor.solve(r)
-                r2 = residual(x2)
-                gain = np.linalg.norm(r2) / np.linalg.norm(r)
-                if not gain < 1.0:
-                    break
-                x, r, done = x2, r2, done + 1
-                if gain > 0.1:  # refinement has stalled at the rounding level
-                    break
-        finally:
-            factor.close()
-    rel = float(np.linalg.norm(r) / norm_b)
-    back = float(np.abs(r).max() / max(norm_a * np.abs(x).max() + np.abs(b).max(), 1e-300))
-    info.update({"relative_residual": rel, "backward_error": back, "refinement_steps": done})
-    if not np.isfinite(back) or back > 1e-9:
-        raise ConvergenceError(
-            f"the linear solve reached a backward error of {back:.3g} (relative residual "
-            f"{rel:.3g}); the structure is probably not restrained against rigid-body motion"
-        )
-    return x, info
+    method = "pardiso" if linalg.pardiso_available() else "splu"
+    try:
+        factor = linalg.factorize(a, definite=True, method=method, what="stiffness matrix")
+    except SingularSystemError as exc:
+        raise SingularSystemError(f"{exc}: {MECHANISM_HINT}") from None
+    with factor:
+        ref = linalg.solve_refined(factor, a, b, residual=residual, steps=steps, hint=MECHANISM_HINT)
+    rel = float(np.linalg.norm(ref.r) / max(float(np.linalg.norm(b)), 1e-300))
+    info = {"name": _SOLVER_NAMES[method], "relative_residual": rel,
+            "backward_error": ref.backward_error, "refinement_steps": ref.accepted}
+    return ref.x, info
 
 
 # ----------------------------------------------------------------------------- assembly

@@ -1,4 +1,10 @@
-"""Sparse symmetric positive-definite solves: solver choice, residual check, mechanism detection."""
+"""Stiffness solves: solver choice, mechanism and amplification checks over hexfem.linalg.
+
+The factorisation, iterative refinement and backward-error limit are
+:mod:`hexfem.linalg`'s (the one owner of pardiso); this module adds what is particular to a
+stiffness matrix: rigid-body modes, the checks that name a mechanism or a stiffness contrast,
+and the iterative cg-amg solver.
+"""
 
 from __future__ import annotations
 
@@ -10,15 +16,17 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from ..errors import ConvergenceError, InputError
+from .. import linalg
+from ..errors import ConvergenceError, InputError, SingularSystemError
 
-__all__ = ["LinearSolve", "solve_spd", "available_solvers", "check_rigid_modes", "rigid_body_modes"]
+__all__ = ["LinearSolve", "solve_spd", "available_solvers", "check_rigid_modes", "rigid_body_modes",
+           "MECHANISM_HINT"]
 
 log = logging.getLogger("hexfem")
 
-#: Largest normwise backward error |K x - f| / (|K| |x| + |f|) (infinity norms) accepted
-#: from a direct solve; a stable factorisation reaches about 1e-16.
-BACKWARD_LIMIT = 1e-10
+#: What a singular stiffness matrix means and what to do, closing every such message.
+MECHANISM_HINT = ("the supports leave the structure free to move (a mechanism) or some part is not "
+                  "connected to a support; add supports or fix more components")
 #: Amplification |K~| |x~| / |f~| of the Jacobi-scaled system (K~ = D^-1 K D^-1, x~ = D x,
 #: f~ = D^-1 f, D = diag(K)^1/2) beyond which the system counts as singular: the solution
 #: would carry fewer than about two correct digits in double precision. The scaling takes
@@ -73,13 +81,7 @@ class LinearSolve:
 
 def available_solvers() -> tuple[str, ...]:
     """Solvers usable here, fastest direct one first."""
-    out = []
-    try:
-        import pypardiso  # noqa: F401
-
-        out.append("pardiso")
-    except ImportError:
-        pass
+    out = ["pardiso"] if linalg.pardiso_available() else []
     out.append("splu")
     try:
         import pyamg  # noqa: F401
@@ -121,8 +123,10 @@ def solve_spd(
 
     Raises
     ------
-    InputError
-        When the system is singular (a mechanism: the supports leave a motion free).
+    SingularSystemError
+        When the system is singular (a mechanism: the supports leave a motion free), or
+        singular to working precision (backward error above ``linalg.BACKWARD_LIMIT``, or a
+        Jacobi-scaled amplification above :data:`AMPLIFICATION_LIMIT`). An InputError.
     ConvergenceError
         When 'cg-amg' does not reach ``rtol`` in ``maxiter`` iterations.
     """
@@ -153,53 +157,30 @@ def solve_spd(
 
     diag = np.asarray(K.diagonal(), dtype=float)
     if not np.all(diag > 0):
-        raise InputError(
+        raise SingularSystemError(
             f"the stiffness matrix has {int(np.sum(~(diag > 0)))} degrees of freedom without stiffness: "
             "the supports leave the structure free to move (a mechanism) or some part is not "
             "connected; add supports or fix more components"
         )
     dsc = np.sqrt(diag)
     try:
-        solve = _pardiso_factor(K) if choice == "pardiso" else _splu_factor(K)
-    except InputError as exc:
+        factor = linalg.factorize(K, definite=True, method=choice, what="stiffness matrix")
+    except SingularSystemError as exc:
+        msg = f"{exc}; the supports leave the structure free to move (a mechanism)"
         spread = float(diag.max() / diag.min())
         if spread > DIAGONAL_SPREAD_NOTE:
-            raise InputError(
-                f"{exc}; or: the diagonal of the stiffness matrix spans a factor {spread:.2g}, a "
+            msg += (
+                f"; or: the diagonal of the stiffness matrix spans a factor {spread:.2g}, a "
                 "stiffness contrast between parts beyond what a double-precision factorisation "
                 "resolves; reduce the contrast (e.g. model the stiff part as a support)"
-            ) from None
-        raise
+            )
+        raise SingularSystemError(msg) from None
+    with factor:  # iterative refinement with the factorisation at hand (cheap)
+        ref = linalg.solve_refined(factor, K, f, residual=residual, check=False)
+    x, res, back, steps = ref.x, ref.relative_residual, ref.backward_error, ref.steps
+    dt = time.perf_counter() - t0
     knorm = float(abs(K).sum(axis=1).max())
     finf = float(np.abs(f).max())
-
-    def measure(x):
-        with np.errstate(all="ignore"):
-            r = f - K @ x if residual is None else residual(x)
-            xinf = float(np.abs(x).max())
-            rinf = float(np.abs(r).max())
-        if not (np.isfinite(xinf) and np.isfinite(rinf)):
-            return r, np.inf, np.inf
-        return r, rinf / finf, rinf / (knorm * xinf + finf)
-
-    try:
-        x = solve(f)
-        r, res, back = measure(x)
-        steps = 0
-        # iterative refinement with the factorisation at hand (cheap)
-        while np.isfinite(res) and res > 1e-14 and steps < 3:
-            x2 = x + solve(r)
-            r2, res2, back2 = measure(x2)
-            steps += 1
-            better, halved = res2 < res, res2 < 0.5 * res
-            if better:
-                x, r, res, back = x2, r2, res2, back2
-            if not halved:
-                break
-    finally:
-        if hasattr(solve, "free"):
-            solve.free()
-    dt = time.perf_counter() - t0
     if np.all(np.isfinite(x)):
         amplification = knorm * float(np.abs(x).max()) / finf
         # row sums of |D^-1 K D^-1| without forming it: (|K| D^-1 1) / D
@@ -208,63 +189,12 @@ def solve_spd(
     else:
         amplification = scaled = np.inf
     info = {"backward_error": back, "amplification": amplification, "amplification_scaled": scaled}
-    if not np.isfinite(back) or scaled > AMPLIFICATION_LIMIT or back > BACKWARD_LIMIT:
-        raise InputError(
+    if not linalg.backward_ok(back) or scaled > AMPLIFICATION_LIMIT:
+        raise SingularSystemError(
             f"the stiffness matrix is singular to working precision ({choice}: Jacobi-scaled "
-            f"|K| |x| / |f| = {scaled:.3g}, backward error {back:.3g}): the supports leave the structure "
-            "free to move (a mechanism) or some part is not connected to a support; add supports "
-            "or fix more components"
+            f"|K| |x| / |f| = {scaled:.3g}, backward error {back:.3g}): {MECHANISM_HINT}"
         )
     return LinearSolve(x, choice, res, steps, True, dt, info)
-
-
-_PARDISO = []
-
-
-def _pardiso_instance():
-    """One reusable pardiso handle (creating one searches the disk for MKL: ~0.3 s)."""
-    if not _PARDISO:
-        import pypardiso
-
-        _PARDISO.append(pypardiso.PyPardisoSolver(mtype=2))  # real SPD: upper triangle
-    return _PARDISO[0]
-
-
-def _pardiso_factor(K):
-    from pypardiso.pardiso_wrapper import PyPardisoError
-
-    U = sp.triu(K, format="csr")
-    U.sort_indices()
-    ps = _pardiso_instance()
-    try:
-        ps.factorize(U)
-    except (PyPardisoError, ValueError) as exc:
-        # -4: zero pivot, the matrix is not positive definite; empty row: a free DOF
-        ps.free_memory(everything=True)
-        raise InputError(
-            "the stiffness matrix is singular or not positive definite (pardiso: "
-            f"{exc}); the supports leave the structure free to move (a mechanism)"
-        ) from None
-
-    def solve(b):
-        return np.asarray(ps.solve(U, np.asarray(b, dtype=float)), dtype=float).ravel()
-
-    solve.free = lambda: ps.free_memory(everything=True)
-    return solve
-
-
-def _splu_factor(K):
-    from scipy.sparse.linalg import splu
-
-    try:
-        lu = splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                  options={"SymmetricMode": True})
-    except RuntimeError as exc:  # "Factor is exactly singular"
-        raise InputError(
-            f"the stiffness matrix is singular ({exc}); the supports leave the structure free to "
-            "move (a mechanism)"
-        ) from None
-    return lu.solve
 
 
 def _cg_amg(K, f, B, rtol, maxiter):

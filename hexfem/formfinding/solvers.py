@@ -35,7 +35,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from ..linalg import factor_solve, linear_solve
+from ..linalg import AnalysisCache, factor_solve, linear_solve
 from .springs import (
     SpringSet,
     StiffnessAssembler,
@@ -190,42 +190,43 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
     it = 0
     message = "max_iter reached"
     eye = sp.identity(asm.size, format="csr")
-    while it < max_iter:
-        if rel <= max(tol, min(prob.floor(x), FLOOR_CAP)):
-            message = "converged" if rel <= tol else "converged to the round-off floor"
-            break
-        it += 1
-        h = asm(x)
-        scale = float(np.mean(np.abs(h.diagonal()))) or 1.0
-        shift = mu / 8.0 if mu > 1e-9 else 0.0
-        dx = None
-        while True:
-            dx, neg = factor_solve(h + (shift * scale) * eye if shift else h, r)
-            if dx is not None and neg == 0 and r @ dx > 0:
+    with AnalysisCache() as cache:  # pardiso's analysis of H's pattern, kept between steps
+        while it < max_iter:
+            if rel <= max(tol, min(prob.floor(x), FLOOR_CAP)):
+                message = "converged" if rel <= tol else "converged to the round-off floor"
                 break
-            if dx is not None and neg < 0 and r @ dx > 0 and shift > 0:
-                break  # inertia unknown: accept a shifted descent direction
-            shift = max(8.0 * shift, 1e-8)
-            if shift > 1e14:
-                dx = None
+            it += 1
+            h = asm(x)
+            scale = float(np.mean(np.abs(h.diagonal()))) or 1.0
+            shift = mu / 8.0 if mu > 1e-9 else 0.0
+            dx = None
+            while True:
+                dx, neg = factor_solve(h + (shift * scale) * eye if shift else h, r, cache=cache)
+                if dx is not None and neg == 0 and r @ dx > 0:
+                    break
+                if dx is not None and neg < 0 and r @ dx > 0 and shift > 0:
+                    break  # inertia unknown: accept a shifted descent direction
+                shift = max(8.0 * shift, 1e-8)
+                if shift > 1e14:
+                    dx = None
+                    break
+            if dx is None:
+                message = "no descent step found (the stiffness is singular)"
                 break
-        if dx is None:
-            message = "no descent step found (the stiffness is singular)"
-            break
-        alpha, xt, pt, rt = line_search(prob, x, pot, r, dx, 30)
-        mu = shift
-        if alpha == 0.0:
-            mu = max(8.0 * shift, 1e-6)  # a longer shift shortens the step next time
+            alpha, xt, pt, rt = line_search(prob, x, pot, r, dx, 30)
+            mu = shift
+            if alpha == 0.0:
+                mu = max(8.0 * shift, 1e-6)  # a longer shift shortens the step next time
+                hist.append(rel)
+                continue
+            if alpha < 1.0 and shift > 0:
+                mu = shift / alpha
+            x, pot, r = xt, pt, rt
+            rel = prob.rel(r)
             hist.append(rel)
-            continue
-        if alpha < 1.0 and shift > 0:
-            mu = shift / alpha
-        x, pot, r = xt, pt, rt
-        rel = prob.rel(r)
-        hist.append(rel)
-    else:
-        if rel <= max(tol, min(prob.floor(x), FLOOR_CAP)):
-            message = "converged" if rel <= tol else "converged to the round-off floor"
+        else:
+            if rel <= max(tol, min(prob.floor(x), FLOOR_CAP)):
+                message = "converged" if rel <= tol else "converged to the round-off floor"
     return x, rel, it, np.array(hist), message
 
 

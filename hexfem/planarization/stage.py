@@ -12,8 +12,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from .. import linalg
 from ..arrays import readonly as _ro
-from ..errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError
+from ..errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError, SingularSystemError
 from ..net.polymesh import PolyMesh
 from ..net.selection import select_vertices
 
@@ -571,28 +572,22 @@ class _Model:
         return sp.csr_matrix(H)
 
 
-def _factor_spd(A: sp.spmatrix):
-    """Symmetric LU without pivoting (LDL^T); None unless every pivot is positive."""
+def _solve_spd(A: sp.csr_matrix, rhs: np.ndarray, info: dict) -> np.ndarray | None:
+    """Solve A x = rhs if A is positive definite (all LDL^T pivots positive), else None.
+
+    SuperLU's L D L^T at every size (``linalg.factorize(method='splu')``): its pivots decide
+    whether the exact Hessian is usable.
+    """
+    info["factorizations"] += 1
     if A.shape[0] == 0:
         return None
     try:
-        lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-    except RuntimeError:  # exactly singular
+        factor = linalg.factorize(A, definite=False, method="splu")
+    except SingularSystemError:  # exactly singular
         return None
-    if not np.array_equal(lu.perm_r, lu.perm_c):
+    if factor.negative != 0:  # a negative or non-finite pivot, or rows interchanged
         return None
-    d = lu.U.diagonal()
-    return lu if bool(np.all(np.isfinite(d)) and np.all(d > 0)) else None
-
-
-def _solve_spd(A: sp.csr_matrix, rhs: np.ndarray, info: dict) -> np.ndarray | None:
-    """Solve A x = rhs if A is positive definite (all LDL^T pivots positive), else None."""
-    info["factorizations"] += 1
-    lu = _factor_spd(A)
-    if lu is None:
-        return None
-    x = lu.solve(rhs)
+    x = factor.solve(rhs)
     return x if np.all(np.isfinite(x)) else None
 
 

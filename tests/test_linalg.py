@@ -1,0 +1,141 @@
+"""hexfem.linalg, the one sparse direct solver: factorisations, inertia, errors, handles."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from hexfem import linalg
+from hexfem.errors import ConvergenceError, InputError, SingularSystemError
+
+METHODS = ["splu"] + (["pardiso"] if linalg.pardiso_available() else [])
+needs_pardiso = pytest.mark.skipif(not linalg.pardiso_available(), reason="pypardiso not installed")
+
+
+def laplacian(n: int, shift: float = 0.0) -> sp.csr_matrix:
+    """1-D Dirichlet Laplacian (positive definite) minus shift * I."""
+    return sp.diags([-np.ones(n - 1), 2.0 * np.ones(n) - shift, -np.ones(n - 1)], [-1, 0, 1], format="csr")
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_factorisation_solves_vectors_and_blocks(method):
+    a = laplacian(400)
+    rng = np.random.default_rng(0)
+    b = rng.standard_normal(400)
+    B = rng.standard_normal((400, 3))
+    with linalg.factorize(a, method=method) as f:
+        assert f.method == method and f.n == 400 and f.negative == 0
+        x, X = f.solve(b), f.solve(B)
+    assert x.shape == (400,) and X.shape == (400, 3)
+    assert np.abs(a @ x - b).max() < 1e-10 and np.abs(a @ X - B).max() < 1e-10
+    assert f.closed
+    with pytest.raises(RuntimeError, match="closed"):
+        f.solve(b)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_inertia_of_an_indefinite_matrix(method):
+    # eigenvalues of the Laplacian are 2 - 2 cos(k pi / (n + 1)): a shift of 0.5 puts those
+    # below it negative (Sylvester's law on the L D L^T pivots)
+    n, shift = 300, 0.5
+    a = laplacian(n, shift)
+    expected = int(np.sum(np.linalg.eigvalsh(a.toarray()) < 0))
+    with linalg.factorize(a, definite=False, method=method) as f:
+        assert f.negative == expected > 0
+        x = f.solve(np.ones(n))
+    assert np.abs(a @ x - 1.0).max() < 1e-8
+    assert linalg.negative_eigenvalues(a) == expected  # SuperLU below PARDISO_MIN_SIZE
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_singular_systems_raise_one_error_type(method):
+    a = laplacian(50).tolil()
+    a[7, :] = 0.0
+    a[:, 7] = 0.0
+    a = a.tocsr()
+    a.eliminate_zeros()
+    with pytest.raises(SingularSystemError, match="the test matrix is singular"):
+        linalg.factorize(a, method=method, what="test matrix")
+    # an input error (exit status 2 on the command line), not a convergence failure
+    assert issubclass(SingularSystemError, InputError) and not issubclass(SingularSystemError, ConvergenceError)
+    assert linalg.factor_solve(a, np.ones(50)) == (None, -1)
+
+
+@needs_pardiso
+def test_cholesky_refuses_an_indefinite_matrix():
+    with pytest.raises(SingularSystemError, match="not positive definite"):
+        linalg.factorize(laplacian(300, 0.5), method="pardiso")
+
+
+def test_refinement_and_the_backward_error_limit():
+    a = laplacian(200)
+    b = np.ones(200)
+    with linalg.factorize(a) as f:
+        ref = linalg.solve_refined(f, a, b)
+    assert ref.backward_error < 1e-15 and linalg.backward_ok(ref.backward_error)
+
+    class Wrong:  # a "factorisation" whose solutions are off by 1 %
+        what, method = "test matrix", "wrong"
+
+        def solve(self, r):
+            with linalg.factorize(a) as g:
+                return 1.01 * g.solve(r) if r is b else 0.0 * r
+
+    with pytest.raises(SingularSystemError, match=r"test matrix is singular to working precision .*check the supports"):
+        linalg.solve_refined(Wrong(), a, b, hint="check the supports")
+    ref = linalg.solve_refined(Wrong(), a, b, check=False)
+    assert not linalg.backward_ok(ref.backward_error) and ref.backward_error > linalg.BACKWARD_LIMIT
+
+
+@needs_pardiso
+def test_pardiso_handles_are_independent():
+    # two factorisations open at once, and several threads: each has its own fresh handle
+    a, b = laplacian(3000), np.ones(3000)
+    f1, f2 = linalg.factorize(a, method="pardiso"), linalg.factorize(2.0 * a, method="pardiso")
+    x1, x2 = f1.solve(b), f2.solve(b)
+    f1.close()
+    f2.close()
+    assert np.abs(x1 - 2.0 * x2).max() < 1e-9 * np.abs(x1).max()
+    out = {}
+
+    def work(k):
+        with linalg.factorize((k + 1.0) * a, method="pardiso") as f:
+            out[k] = (k + 1.0) * f.solve(b)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(np.abs(out[k] - x1).max() < 1e-9 * np.abs(x1).max() for k in range(4))
+
+
+@needs_pardiso
+def test_analysis_cache_keeps_the_ordering_of_one_pattern():
+    a, b = laplacian(3000, 0.5), np.ones(3000)
+    with linalg.AnalysisCache() as cache:
+        f1 = linalg.factorize(a, definite=False, method="pardiso", cache=cache)
+        x1 = f1.solve(b)
+        f2 = linalg.factorize(2.0 * a, definite=False, method="pardiso", cache=cache)
+        with pytest.raises(RuntimeError, match="superseded"):
+            f1.solve(b)
+        assert np.abs(x1 - 2.0 * f2.solve(b)).max() < 1e-9 * np.abs(x1).max()
+        assert f2.negative == f1.negative > 0
+        x, neg = linalg.factor_solve(a, b, cache=cache)
+    assert neg == f1.negative and np.abs(x - x1).max() < 1e-9 * np.abs(x1).max()
+
+
+def test_solid_solve_of_a_singular_stiffness_is_an_input_error():
+    # was a ConvergenceError (exit 1) with its own limit 1e-9; now the shell's error type
+    from hexfem.fem.solid import _solve_spd
+
+    k = laplacian(30).tolil()
+    k[4, :] = 0.0
+    k[:, 4] = 0.0
+    k = k.tocsr()
+    k.eliminate_zeros()
+    with pytest.raises(SingularSystemError, match="stiffness matrix is singular.*mechanism"):
+        _solve_spd(k, np.ones(30))
