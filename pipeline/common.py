@@ -48,6 +48,8 @@ _LIBRARIES = (
     "pyvista",
     "vtk",
     "ezdxf",
+    "rhino3dm",
+    "plotly",
     "jinja2",
     "xhtml2pdf",
     "reportlab",
