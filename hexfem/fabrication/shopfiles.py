@@ -1,4 +1,4 @@
-"""Shop files of a fabrication: DXF cut sheets, STL joints, STEP assembly, bill of materials.
+"""Shop files of a fabrication: DXF cut sheets, STL joints, STEP and 3DM assemblies, bill of materials.
 
 All shop files are in millimetres (DXF ``$INSUNITS`` = 4, STL by convention, STEP as its
 header says); the JSON/CSV bill is in SI units.
@@ -12,10 +12,13 @@ header says); the JSON/CSV bill is in SI units.
   their best-fit planes) and joints, in place; volumes in the order joints (joint order), panels (face
   order), walls (edge order); holes and apertures only with ``step_holes`` (the DXF sheets
   and STL files always have them).
+* ``assembly.3dm``: the Rhino model in metres (:mod:`hexfem.fabrication.rhino`): panels, walls
+  and joints as meshes on their layers with user text, the support points and the node axes.
 * ``bom.json`` / ``bom.csv`` and ``parts.csv`` (one row per part).
 
-The DXF sheets and the bill are written here, the STL files by :mod:`hexfem.fabrication.stl` and the
-STEP assembly by :mod:`hexfem.fabrication.step` (their writers are re-exported).
+The DXF sheets and the bill are written here, the STL files by :mod:`hexfem.fabrication.stl`, the
+STEP assembly by :mod:`hexfem.fabrication.step` and the 3DM by :mod:`hexfem.fabrication.rhino`
+(their writers are re-exported).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import numpy as np
 from ..errors import InputError
 from .stage import Fabrication, Holes, bill_of_materials
 from ..files import to_jsonable
+from .rhino import write_rhino
 from .step import write_step
 from .stl import joint_print_mesh, read_stl, write_joint_stls, write_stl
 from ..units import MM
@@ -42,6 +46,7 @@ __all__ = [
     "joint_print_mesh",
     "write_joint_stls",
     "write_step",
+    "write_rhino",
     "write_bom",
     "write_shop_files",
     "part_labels",
@@ -199,10 +204,16 @@ def write_shop_files(
     stl: bool = True,
     step: bool = True,
     bom: bool = True,
+    rhino: bool = True,
     step_holes: bool = False,
     joint_apertures: bool = True,
+    supports: dict | None = None,
+    utilisation: np.ndarray | None = None,
 ) -> dict:
     """Write every shop file of ``fab`` into ``directory`` (which must exist).
+
+    ``supports`` (label -> net vertex ids) and ``utilisation`` (per panel, from a FEM check)
+    go into ``assembly.3dm`` (see :func:`hexfem.fabrication.rhino.write_rhino`).
 
     Returns
     -------
@@ -238,6 +249,12 @@ def write_shop_files(
         out["joint_volumes_m3"] = step_out["joint_volumes_m3"]
         timings.update(step_out["timings_s"])
         timings["step_s"] = time.perf_counter() - t0
+    if rhino:
+        t0 = time.perf_counter()
+        write_rhino(fab, directory / "assembly.3dm", supports=supports, utilisation=utilisation,
+                    joint_apertures=joint_apertures)
+        files.append(directory / "assembly.3dm")
+        timings["rhino_s"] = time.perf_counter() - t0
     out["files"] = [str(f.relative_to(directory)) for f in files]
     out["timings_s"] = timings
     return out

@@ -14,6 +14,7 @@ __all__ = [
     "ccw",
     "triangle_margin",
     "check_closed_surface",
+    "triangulate_polygon",
 ]
 
 
@@ -120,3 +121,46 @@ def check_closed_surface(points: np.ndarray, triangles: np.ndarray) -> dict:
         "degenerate_triangles": degenerate,
         "watertight": closed and oriented and vol > 0,
     }
+
+
+def triangulate_polygon(uv: np.ndarray) -> np.ndarray:
+    """Triangles (k - 2, 3) of a simple 2-D polygon (k, 2) by ear clipping, convex or not.
+
+    The triangles index ``uv`` and run the polygon's way round (counter-clockwise for a
+    counter-clockwise polygon). A polygon without an ear (self-intersecting, or degenerate to
+    rounding) is finished as a fan, so that k - 2 triangles always come back.
+    """
+    uv = np.asarray(uv, dtype=float)
+    k = len(uv)
+    if uv.ndim != 2 or uv.shape[1] != 2 or k < 3:
+        raise ValueError(f"uv must be (k >= 3, 2), got {uv.shape}")
+    area2 = float(np.sum(uv[:, 0] * np.roll(uv[:, 1], -1) - np.roll(uv[:, 0], -1) * uv[:, 1]))
+    sign = 1.0 if area2 >= 0 else -1.0
+    tol = 1e-12 * max(abs(area2), 1e-300)
+    pts = [tuple(p) for p in uv.tolist()]
+
+    def cross(a, b, c):
+        return sign * ((pts[b][0] - pts[a][0]) * (pts[c][1] - pts[a][1])
+                       - (pts[b][1] - pts[a][1]) * (pts[c][0] - pts[a][0]))
+
+    ring = list(range(k))
+    out = []
+    while len(ring) > 3:
+        m = len(ring)
+        for s in range(m):
+            a, b, c = ring[s - 1], ring[s], ring[(s + 1) % m]
+            if cross(a, b, c) <= tol:
+                continue  # reflex or flat corner: not an ear
+            if any(cross(a, b, q) >= -tol and cross(b, c, q) >= -tol and cross(c, a, q) >= -tol
+                   for q in ring if q not in (a, b, c)):
+                continue  # another corner inside (or on) the ear
+            out.append((a, b, c))
+            del ring[s]
+            break
+        else:  # no ear: finish as a fan
+            out += [(ring[0], ring[i], ring[i + 1]) for i in range(1, len(ring) - 1)]
+            ring = ring[:0]
+            break
+    if len(ring) == 3:
+        out.append(tuple(ring))
+    return np.asarray(out, dtype=np.int64).reshape(-1, 3)

@@ -52,16 +52,17 @@ _DIMENSIONS = (
 def register(sub: argparse._SubParsersAction) -> None:
     from hexfem.fabrication import AVERAGING, WALL_NORMALS
     from hexfem.materials import material_names
+    from hexfem.net.selection import SELECTOR_HELP
 
     mats = ", ".join(material_names())
     p = sub.add_parser(
         "fabricate",
-        help="panels, walls, joints, holes, e_dev check and shop files (DXF, STL, STEP, BOM)",
+        help="panels, walls, joints, holes, e_dev check and shop files (DXF, STL, STEP, 3DM, BOM)",
         description="Fabrication geometry of a planar net: panels with thickness, a wall along "
         "every edge hanging along the averaged vertex normals, the deviation error e_dev per "
         "vertex, hollow pyramid joints with screw apertures, bolt holes. Writes "
         "DIR/fabrication.json, panels.dxf, walls.dxf, joints/*.stl, assembly.step, bom.json, "
-        "bom.csv and parts.csv (shop files in mm).",
+        "bom.csv and parts.csv (shop files in mm) and assembly.3dm (Rhino, in m).",
     )
     add_input(p, "planar polygon net (OBJ or any meshio format)")
     add_output(p, directory=True)
@@ -81,6 +82,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-dxf", action="store_true", help="skip the DXF cut sheets")
     p.add_argument("--no-stl", action="store_true", help="skip the joint STL files")
     p.add_argument("--no-step", action="store_true", help="skip the STEP assembly")
+    p.add_argument("--no-3dm", action="store_true", help="skip the Rhino assembly (assembly.3dm)")
+    p.add_argument("--supports", default="none", metavar="SEL",
+                   help=f"support points drawn in assembly.3dm: {SELECTOR_HELP} (default none)")
     p.add_argument("--step-holes", action="store_true",
                    help="cut the holes and joint apertures into the STEP too (about twice the time and "
                    "size; the DXF and STL files always have them)")
@@ -93,10 +97,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from hexfem.fabrication import fabricate
     from hexfem.fabrication.shopfiles import write_shop_files
+    from hexfem.net.selection import check_selector, select_vertices
 
+    check_selector(args.supports, "--supports")
     out = require_output_dir(args.output)
     t0 = time.perf_counter()
     mesh = read_mesh(args.input)
+    support_ids = select_vertices(mesh, args.supports)
+    supports = {args.supports: support_ids} if support_ids.size else None
     caught: list[str] = []
     with warnings.catch_warnings(record=True) as wlist:
         warnings.simplefilter("always", GeometryWarning)
@@ -128,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
     summary = fab.summary()
     with atomic_dir(out) as tmp:
         shop = write_shop_files(fab, tmp, dxf=not args.no_dxf, stl=not args.no_stl, step=not args.no_step,
-                                step_holes=args.step_holes)
+                                rhino=not args.no_3dm, step_holes=args.step_holes, supports=supports)
         summary["files"] = shop["files"] + ["fabrication.json"]
         if "joint_checks" in shop:
             checks = shop["joint_checks"]
