@@ -130,18 +130,57 @@ def _planarize_section(run: Run, out: Path, view_size) -> Section:
 SHOP_MANIFEST = "manifest.json"
 
 
+def _support_vertices(run: Run) -> dict[str, np.ndarray]:
+    """The net vertices each of the analysis's supports holds (none without an analysis)."""
+    an = run.outputs.get("fem")
+    if an is None or "planarize" not in run.outputs:
+        return {}
+    from hexfem.fem import parse_support
+
+    mesh = run.outputs["planarize"].mesh
+    corners = run.outputs["grid"].corner_vertices if "grid" in run.outputs else None
+    lo, hi = mesh.bounding_box
+    tol = 1e-6 * (float(np.max(hi - lo)) or 1.0)
+    out = {}
+    for s in an.summary["supports"]:
+        support = parse_support(mesh, s["label"], corners=corners)
+        out[s["label"]] = np.flatnonzero(support.node_mask(mesh.vertices, tol=tol))
+    return out
+
+
+def _panel_utilisation(run: Run) -> np.ndarray | None:
+    """Largest utilisation on every panel (the FEM cells' part is the face), or None."""
+    an, fab = run.outputs.get("fem"), run.outputs.get("fabricate")
+    if an is None or fab is None:
+        return None
+    cd = an.result.cell_data
+    if "part" not in cd or "utilisation" not in cd:
+        return None
+    part = np.asarray(cd["part"], dtype=np.int64)
+    n = fab.parts.panels.count
+    if part.size == 0 or part.min() < 0 or part.max() >= n:
+        return None
+    util = np.zeros(n)
+    np.maximum.at(util, part, np.asarray(cd["utilisation"], float))
+    return util
+
+
 def shop_files(run: Run, shop: Path) -> dict:
     """The shop files of the run's fabrication in ``shop``, written only when they changed.
 
     They are reused when the fabricate stage came from the cache and ``shop``'s manifest
-    names its key and hexfem's version with every file present (writing the STEP and the
-    STL prints takes seconds: 2 s on the pavilion, 14 s at n = 30); otherwise rewritten.
+    names its key, the analysis's key and supports (``assembly.3dm`` carries the panels'
+    utilisation and the support points) and hexfem's version with every file present
+    (writing the STEP and the STL prints takes seconds: 2 s on the pavilion, 14 s at
+    n = 30); otherwise rewritten.
     """
     import hexfem
     from hexfem.files import write_json
     from hexfem.fabrication.shopfiles import write_shop_files
 
-    stamp = {"fabricate_key": run.keys.get("fabricate", ""), "hexfem": hexfem.__version__}
+    supports = _support_vertices(run)
+    stamp = {"fabricate_key": run.keys.get("fabricate", ""), "fem_key": run.keys.get("fem", ""),
+             "supports": {k: v.tolist() for k, v in supports.items()}, "hexfem": hexfem.__version__}
     manifest = shop / SHOP_MANIFEST
     if run.cached.get("fabricate") and manifest.is_file():
         try:
@@ -152,7 +191,8 @@ def shop_files(run: Run, shop: Path) -> dict:
         except (ValueError, KeyError, TypeError):
             pass  # unreadable manifest: write the files again
     shop.mkdir(exist_ok=True)
-    written = write_shop_files(run.outputs["fabricate"], shop)
+    written = write_shop_files(run.outputs["fabricate"], shop, supports=supports,
+                               utilisation=_panel_utilisation(run))
     write_json(manifest, stamp | written)
     return written
 
@@ -187,8 +227,8 @@ def _fabricate_section(run: Run, out: Path, view_size) -> Section:
     return Section("Fabrication", rows=rows, tables=(table,), figures=tuple(figs),
                    text="Panels with thickness, one wall per edge hung along the averaged vertex "
                    "normals, pyramid joints at the vertices, bolt and screw holes. Cut sheets (DXF), "
-                   "joint prints (STL), the assembly (STEP) and the bill of materials are in "
-                   "fabrication/.")
+                   "joint prints (STL), the assembly (STEP, and assembly.3dm for Rhino) and the bill "
+                   "of materials are in fabrication/.")
 
 
 def _fem_section(run: Run, out: Path, view_size) -> Section:
@@ -469,8 +509,29 @@ SECTION_BUILDERS = (
 )
 
 
+VIEWER = "viewer.html"
+
+
+def write_run_viewer(scene: Scene, run: Run, out: Path) -> dict | None:
+    """``viewer.html`` in ``out``: the interactive 3-D view of the run (None without fabrication or FEM)."""
+    from hexfem.report.viewer import write_viewer
+
+    fab, an = run.outputs.get("fabricate"), run.outputs.get("fem")
+    if fab is None and an is None:
+        return None
+    res = an.result if an is not None else None
+    supports = loads = None
+    if res is not None:  # as the FEM figures draw them: the nodes with a reaction, the load's resultant
+        supports = res.points[np.abs(res.reactions).sum(axis=1) > 0]
+        loads = np.concatenate([res.points.mean(axis=0), res.applied])[None, :]
+    info = write_viewer(out / VIEWER, fabrication=fab, result=res, supports=supports, loads=loads,
+                        title=f"{scene.name}: 3D view")
+    log.info("report: %s (%.1f MB)", VIEWER, info["size_bytes"] / 1e6)
+    return info
+
+
 def build_report(scene: Scene, run: Run, out: Path, *, total_time: float) -> dict[str, Path]:
-    """Render the figures, assemble the content and write report.html / report.pdf."""
+    """Render the figures, assemble the content and write report.html / report.pdf (and viewer.html)."""
     view_size = tuple(scene.report.image_size)
     checks = run_checks(run)
     sections = [_scene_section(scene)]
@@ -489,14 +550,19 @@ def build_report(scene: Scene, run: Run, out: Path, *, total_time: float) -> dic
     prov = [("scene", scene.source or scene.name), ("scene hash (sha256)", scene.digest),
             ("date", _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"))]
     prov += [(f"version: {k}", v) for k, v in versions().items()]
+    viewer = write_run_viewer(scene, run, out)
     content = ReportContent(
         title=f"hexfem engineering report: {scene.name}",
         subtitle=scene.description,
         checks=tuple(checks),
         sections=tuple(sections),
         provenance=tuple(prov),
+        viewer=VIEWER if viewer else "",
     )
-    return write_report(content, out, pdf=scene.report.pdf)
+    written = write_report(content, out, pdf=scene.report.pdf)
+    if viewer:
+        written["viewer"] = viewer["path"]
+    return written
 
 
 

@@ -78,9 +78,13 @@ def test_small_scene_end_to_end(small_run):
                     "Models: speed against error", "Joint check (sub-model)",
                     "Timings", "Provenance"):
         assert f">{heading}</h2>" in html
-    for src in [line.split('src="')[1].split('"')[0] for line in html.splitlines() if 'src="' in line]:
+    for src in [line.split('src="')[1].split('"')[0] for line in html.splitlines() if '<img src="' in line]:
         stats = image_stats(out / src)
         assert stats["foreground_fraction"] > 0.02 and stats["colours"] > 5, src
+    # the interactive 3-D view beside the report, linked and embedded; the Rhino assembly
+    assert (out / "viewer.html").stat().st_size > 1e6
+    assert '<a href="viewer.html">' in html and '<iframe src="viewer.html"' in html
+    assert (out / "fabrication" / "assembly.3dm").stat().st_size > 0
     import pypdf
 
     pdf = pypdf.PdfReader(out / "report.pdf")

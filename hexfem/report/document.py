@@ -53,6 +53,7 @@ class ReportContent:
     sections: tuple = ()
     provenance: tuple = ()  # (label, value) pairs
     notes: tuple = field(default_factory=tuple)
+    viewer: str = ""  # the interactive 3-D view (a file relative to the report's folder), if any
 
     @property
     def passed(self) -> bool:
@@ -92,6 +93,8 @@ def write_report(
         for fig in sec.figures:
             if not (out_dir / fig.path).is_file():
                 raise InputError(f"figure {fig.path!r} of section {sec.title!r} is missing")
+    if content.viewer and not (out_dir / content.viewer).is_file():
+        raise InputError(f"3-D view {content.viewer!r} is missing")
     written = {}
     html = out_dir / "report.html"
     with atomic_path(html) as tmp:
