@@ -125,7 +125,21 @@ def test_viewer_refuses_nothing_to_show_and_a_bad_magnification(design, tmp_path
         write_viewer(tmp_path / "v.html")
     with pytest.raises(InputError, match="magnification"):
         write_viewer(tmp_path / "v.html", result=res, magnification=-1.0)
+    with pytest.raises(InputError, match="supports must be finite rows of 3"):
+        write_viewer(tmp_path / "v.html", result=res, supports=np.zeros((2, 2)))
+    with pytest.raises(InputError, match="loads must be finite rows of 6"):
+        write_viewer(tmp_path / "v.html", result=res, loads=[[0, 0, 0, 0, 0, np.nan]])
     assert not (tmp_path / "v.html").exists()
+
+
+def test_viewer_of_a_fabrication_or_an_analysis_alone(design, tmp_path):
+    fab, res = design
+    only_fab = write_viewer(tmp_path / "fab.html", fabrication=fab)
+    assert only_fab["fields"] == ["parts", "e_dev", "panel_planarity", "wall_planarity"]
+    assert only_fab["initial_field"] == "parts" and not _data(tmp_path / "fab.html")["deform"]
+    only_fem = write_viewer(tmp_path / "fem.html", result=res)
+    assert only_fem["fields"] == ["displacement", "von_mises", "utilisation"]
+    assert [d["trace"] for d in _data(tmp_path / "fem.html")["deform"]] == [0]
 
 
 # ---------------------------------------------------------------------- in a browser

@@ -27,12 +27,17 @@ import json
 import math
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import InputError
 from ..files import atomic_path
 from .document import TEMPLATE_DIR
+
+if TYPE_CHECKING:
+    from ..fabrication.stage import Fabrication
+    from ..fem.results import FemResult
 
 __all__ = ["write_viewer", "surface_triangles", "FIELD_KEYS"]
 
@@ -169,11 +174,232 @@ def _validated(trace: dict) -> dict:
     return trace
 
 
+_SHOWN, _HIDDEN = {"visible": True}, {"visible": False}
+
+
+class _Build:
+    """The traces, arrays, fields and deformable traces of one viewer, added part by part."""
+
+    def __init__(self) -> None:
+        self.arrays = _Arrays()
+        self.traces: list[dict] = []
+        self.deform: list[dict] = []
+        self.fields: dict[str, dict] = {}
+        self.fem_idx: int | None = None
+        self.tree = self.disp = None
+        self.n_points = self.n_tris = 0
+
+    def add(self, trace: dict) -> int:
+        self.traces.append(_validated(trace))
+        return len(self.traces) - 1
+
+    def deformable(self, indices, name: str, points: np.ndarray, u: np.ndarray | None = None) -> None:
+        """The traces ``indices`` (sharing the arrays ``name``) follow the displacement ``u``
+        (default: that of the nearest analysed node of every point)."""
+        if self.tree is None:
+            return
+        if u is None:
+            u = np.zeros_like(points)
+            ok = np.all(np.isfinite(points), axis=1)
+            if ok.any():
+                u[ok] = self.disp[self.tree.query(points[ok])[1]]
+        uref = {f"u{c}": self.arrays.add(f"{name}_u{c}", u[:, i])["$a"] for i, c in enumerate("xyz")}
+        self.deform.extend({"trace": idx, **{c: f"{name}_{c}" for c in "xyz"}, **uref} for idx in indices)
+
+    def field(self, key: str, label: str, short: str, scale: str | None, info: str, traces: dict,
+              values: np.ndarray | None = None) -> None:
+        lo, hi = _range(values) if values is not None else (0.0, 1.0)
+        self.fields[key] = {"label": label, "short": short, "scale": scale, "cmin": min(lo, 0.0), "cmax": hi,
+                            "info": info, "traces": traces}
+
+    # ------------------------------------------------------------------ analysed mesh
+    def fem(self, result) -> None:
+        tri = surface_triangles(result.cells)
+        used, local = np.unique(tri, return_inverse=True)
+        local = local.reshape(-1, 3)
+        pts = np.asarray(result.points, float)[used]
+        self.disp = np.asarray(result.displacement, float)[used]
+        from scipy.spatial import cKDTree
+
+        self.tree = cKDTree(pts)
+        a = self.arrays
+        idx = self.fem_idx = self.add({
+            "type": "mesh3d", "name": "analysed mesh (FEM)", **a.xyz("fem", pts), **a.index("fem", local, len(pts)),
+            "color": _COLOURS["fem"], "coloraxis": "coloraxis", "flatshading": False, "lighting": _LIGHT,
+            "showlegend": True,
+        })
+        self.deformable((idx,), "fem", pts, self.disp)
+        self.n_points += len(pts)
+        self.n_tris += len(local)
+        pd = result.point_data
+        u = np.linalg.norm(self.disp, axis=1) * 1e3
+        rows = [("displacement", "displacement |u| [mm]", "|u| [mm]", u, f"largest |u| {_fmt(u.max())} mm")]
+        vm = None
+        if "von_mises_top_pa" in pd and "von_mises_bottom_pa" in pd:
+            vm = np.maximum(pd["von_mises_top_pa"], pd["von_mises_bottom_pa"])[used] / 1e6
+            what = "von Mises stress [MPa], larger of top and bottom surface"
+        elif "von_mises_pa" in pd:
+            vm, what = np.asarray(pd["von_mises_pa"])[used] / 1e6, "von Mises stress [MPa]"
+        if vm is not None:
+            rows.append(("von_mises", what, "von Mises [MPa]", vm,
+                         f"largest nodal value {_fmt(vm.max())} MPa; the analysis's maximum "
+                         f"(Gauss points included) {_fmt(result.von_mises_max / 1e6)} MPa"))
+        if "utilisation" in pd:
+            ut = np.asarray(pd["utilisation"])[used]
+            rows.append(("utilisation", "utilisation (stress / design strength)", "utilisation", ut,
+                         f"largest nodal value {_fmt(ut.max())}; the analysis's maximum "
+                         f"(Gauss points included) {_fmt(result.utilisation_max)}; limit 1"))
+        for key, label, short, values, info in rows:
+            on = {"visible": True, "intensity": a.add(f"fem_{key}", values)["$a"],
+                  "hovertemplate": f"%{{intensity:.4g}}<extra>{short}</extra>"}
+            self.field(key, label, short, _SCALES["fem"], info, {idx: on}, values)
+
+    # ------------------------------------------------------------------ fabricated parts
+    def parts(self, fab) -> None:
+        """Panels, walls, joints, each kind twice on the same arrays: in its material's colour
+        and coloured by a field (plotly cannot drop a mesh's intensity once it has one)."""
+        from ..fabrication.partmesh import part_meshes
+        from ..fabrication.shopfiles import part_labels
+
+        a = self.arrays
+        meshes = part_meshes(fab)
+        labels = part_labels(fab)
+        names = {"panel": "panels", "wall": "walls", "joint": "joints"}
+        idx: dict[str, tuple[int, int]] = {}
+        for kind, pm in meshes.items():
+            if not pm.count:
+                continue
+            text = np.asarray(labels[kind], dtype=object)[pm.part_of_point].tolist()
+            geometry = {"type": "mesh3d", "name": f"{names[kind]} ({pm.count})", **a.xyz(kind, pm.points),
+                        **a.index(kind, pm.triangles, len(pm.points)), "flatshading": True,
+                        "lighting": _LIGHT, "text": text, "legendgroup": kind, "showlegend": True}
+            plain = self.add(geometry | {"color": _COLOURS[kind], "hovertemplate": "%{text}<extra></extra>"})
+            coloured = self.add(geometry | {"coloraxis": "coloraxis", "visible": False})
+            idx[kind] = (plain, coloured)
+            self.deformable((plain, coloured), kind, pm.points)
+            self.n_points += len(pm.points)
+            self.n_tris += len(pm.triangles)
+
+        # per point of each kind: e_dev and the planarities [mm]
+        p = fab.parts
+        ev = np.nan_to_num(np.asarray(fab.e_dev, float)) * 1e3
+        values: dict[str, dict[str, np.ndarray]] = {"e_dev": {}, "panel_planarity": {}, "wall_planarity": {}}
+        if "panel" in idx:
+            fi, offs = fab.mesh.face_indices, p.panels.offsets
+            values["e_dev"]["panel"] = np.concatenate([np.tile(ev[fi[offs[f]:offs[f + 1]]], 2) for f in range(p.panels.count)])
+            values["panel_planarity"]["panel"] = np.asarray(fab.face_planarity)[meshes["panel"].part_of_point] * 1e3
+        if "wall" in idx:
+            ends = np.nan_to_num(np.asarray(fab.e_dev_edge, float)) * 1e3  # (E, 2): at v_i, v_j
+            values["e_dev"]["wall"] = np.tile(ends[:, [0, 1, 1, 0]], 2).ravel()  # corners v_i, v_j, v_j', v_i'
+            values["wall_planarity"]["wall"] = np.asarray(p.walls.planarity)[meshes["wall"].part_of_point] * 1e3
+        if "joint" in idx:
+            values["e_dev"]["joint"] = ev[p.joints.vertex][meshes["joint"].part_of_point]
+        wall_pl = float(np.max(p.walls.planarity)) * 1e3 if p.walls.count else 0.0
+        about = {
+            "e_dev": ("e_dev [mm]", "e_dev [mm]", "e_dev",
+                      f"largest e_dev {_fmt(fab.e_dev_max * 1e3)} mm at vertex {fab.worst_vertex} "
+                      f"(limit {_fmt(fab.edev_limit * 1e3)} mm); walls: e_dev at each end"),
+            "panel_planarity": ("panel planarity [mm]", "planarity [mm]", "planarity",
+                                "largest corner distance of a panel to its plane "
+                                f"{_fmt(float(np.max(fab.face_planarity)) * 1e3)} mm"),
+            "wall_planarity": ("wall planarity [mm]", "planarity [mm]", "planarity",
+                               f"largest corner distance of a wall's hanging quad to its plane {_fmt(wall_pl)} mm "
+                               "(the twist the flat cut part takes up)"),
+        }
+        for key, by_kind in values.items():
+            if not by_kind:
+                continue
+            label, short, scale, info = about[key]
+            tr = {}
+            for kind, (plain, coloured) in idx.items():
+                if kind in by_kind:
+                    tr[plain] = _HIDDEN
+                    tr[coloured] = {"visible": True, "intensity": a.add(f"{kind}_{key}", by_kind[kind])["$a"],
+                                    "hovertemplate": f"%{{text}}<br>%{{intensity:.4g}} mm<extra>{short}</extra>"}
+                else:
+                    tr[plain], tr[coloured] = _SHOWN, _HIDDEN
+            if self.fem_idx is not None:
+                tr[self.fem_idx] = _HIDDEN
+            self.field(key, label, short, _SCALES[scale], info, tr, np.concatenate(list(by_kind.values())))
+        # with a FEM field on, the panels give way to the analysed mesh (their mid-surfaces)
+        for key in ("displacement", "von_mises", "utilisation"):
+            if key in self.fields:
+                for kind, (plain, coloured) in idx.items():
+                    self.fields[key]["traces"][plain] = _HIDDEN if kind == "panel" else _SHOWN
+                    self.fields[key]["traces"][coloured] = _HIDDEN
+        tr = {}
+        for plain, coloured in idx.values():
+            tr[plain], tr[coloured] = _SHOWN, _HIDDEN
+        if self.fem_idx is not None:
+            tr[self.fem_idx] = _HIDDEN
+        self.field("parts", "parts (materials)", "", None, "panels, walls and joints in their materials' colours", tr)
+
+        v = np.asarray(fab.mesh.vertices, float)
+        e = fab.mesh.edges
+        for key, name, a0, b0, colour, width, visible in (
+            ("net_edges", "net edges", v[e[:, 0]], v[e[:, 1]], "#222222", 2, True),
+            ("node_axes", "node axes", v, v - p.walls.height * np.asarray(fab.n_vertex, float), "#1f5fbf", 3, "legendonly"),
+        ):
+            pts = _segments(a0, b0)
+            i = self.add({"type": "scatter3d", "mode": "lines", "name": name, **a.xyz(key, pts),
+                          "line": {"color": colour, "width": width}, "connectgaps": False, "hoverinfo": "skip",
+                          "visible": visible})
+            self.deformable((i,), key, pts)
+
+    # ------------------------------------------------------------------ supports and loads
+    def supports(self, points: np.ndarray) -> None:
+        self.add({"type": "scatter3d", "mode": "markers", "name": f"supports ({len(points)} points)",
+                  **self.arrays.xyz("supports", points), "marker": {"symbol": "diamond", "size": 4, "color": "black"},
+                  "hovertemplate": "support<extra></extra>"})
+
+    def loads(self, rows: np.ndarray, size: float) -> None:
+        f = np.linalg.norm(rows[:, 3:], axis=1)
+        fmax = float(f.max())
+        if fmax <= 0:
+            return
+        tails, tips, heads, tris, text = [], [], [], [], []
+        for row, fi in zip(rows, f):
+            if fi <= 0:
+                continue
+            d = row[3:] / fi
+            length = 0.1 * size * (0.3 + 0.7 * fi / fmax)
+            tails.append(row[:3] - d * length)
+            tips.append(row[:3] - d * 0.25 * length)
+            cp, ct = _cone(row[:3], d, 0.25 * length, 0.07 * length)
+            tris.append(ct + sum(len(q) for q in heads))
+            heads.append(cp)
+            text += [f"load {_fmt(fi)} N"] * len(cp)
+        a = self.arrays
+        self.add({"type": "scatter3d", "mode": "lines", "name": f"loads (largest {_fmt(fmax)} N)",
+                  **a.xyz("load_shaft", _segments(np.array(tails), np.array(tips))),
+                  "line": {"color": "#d62728", "width": 6}, "connectgaps": False, "hoverinfo": "skip",
+                  "legendgroup": "loads"})
+        hp = np.vstack(heads)
+        self.add({"type": "mesh3d", "name": "load arrow heads", **a.xyz("load_head", hp),
+                  **a.index("load_head", np.vstack(tris), len(hp)), "color": "#d62728", "flatshading": True,
+                  "text": text, "hovertemplate": "%{text}<extra></extra>", "legendgroup": "loads",
+                  "showlegend": False})
+
+
+def _rows(name: str, value, width: int) -> np.ndarray | None:
+    """``value`` as (k, width) finite floats, or None (InputError naming ``name`` otherwise)."""
+    if value is None:
+        return None
+    a = np.asarray(value, dtype=float)
+    if a.size == 0:
+        return None
+    if a.ndim == 1 and a.size == width:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != width or not np.all(np.isfinite(a)):
+        raise InputError(f"{name} must be finite rows of {width} numbers, got an array of shape {np.shape(value)}")
+    return a
+
+
 def write_viewer(
     path: str | os.PathLike,
     *,
-    fabrication=None,
-    result=None,
+    fabrication: "Fabrication | None" = None,
+    result: "FemResult | None" = None,
     supports: np.ndarray | None = None,
     loads: np.ndarray | None = None,
     magnification: float | None = None,
@@ -205,242 +431,41 @@ def write_viewer(
     """
     import jinja2
     import plotly
+    import plotly.graph_objects as go
     from plotly import colors
     from plotly.offline import get_plotlyjs
 
     if fabrication is None and result is None:
         raise InputError("write_viewer needs a fabrication, a FEM result or both")
-    arrays = _Arrays()
-    traces: list[dict] = []
-    deform: list[dict] = []
-    fields: dict[str, dict] = {}
-    n_points = n_tris = 0
+    if magnification is not None and not (
+        isinstance(magnification, (int, float)) and math.isfinite(magnification) and magnification >= 0
+    ):
+        raise InputError(f"magnification must be a number >= 0, got {magnification!r}")
+    supports, loads = _rows("supports", supports, 3), _rows("loads", loads, 6)
 
-    # ---------------------------------------------------------------- analysed mesh
-    fem_idx = None
-    tree = disp = None
+    b = _Build()
     if result is not None:
-        tri = surface_triangles(result.cells)
-        used, local = np.unique(tri, return_inverse=True)
-        local = local.reshape(-1, 3)
-        pts = np.asarray(result.points, float)[used]
-        disp = np.asarray(result.displacement, float)[used]
-        from scipy.spatial import cKDTree
-
-        tree = cKDTree(pts)
-        fem_idx = len(traces)
-        traces.append(_validated({
-            "type": "mesh3d", "name": "analysed mesh (FEM)", **arrays.xyz("fem", pts),
-            **arrays.index("fem", local, len(pts)), "color": _COLOURS["fem"], "coloraxis": "coloraxis",
-            "flatshading": False, "lighting": _LIGHT, "hoverinfo": "skip", "showlegend": True,
-        }))
-        deform.append({"trace": fem_idx, **{c: f"fem_{c}" for c in "xyz"},
-                       **{f"u{c}": arrays.add(f"fem_u{c}", disp[:, i])["$a"] for i, c in enumerate("xyz")}})
-        n_points += len(pts)
-        n_tris += len(local)
-        pd = result.point_data
-        u = np.linalg.norm(disp, axis=1) * 1e3
-        fem_fields = [("displacement", "displacement |u| [mm]", "|u| [mm]", u,
-                       f"largest |u| {_fmt(u.max())} mm")]
-        if "von_mises_top_pa" in pd and "von_mises_bottom_pa" in pd:
-            vm = np.maximum(pd["von_mises_top_pa"], pd["von_mises_bottom_pa"])[used] / 1e6
-            what = "von Mises stress [MPa], larger of top and bottom surface"
-        elif "von_mises_pa" in pd:
-            vm, what = np.asarray(pd["von_mises_pa"])[used] / 1e6, "von Mises stress [MPa]"
-        else:
-            vm = None
-        if vm is not None:
-            fem_fields.append(("von_mises", what, "von Mises [MPa]", vm,
-                               f"largest nodal value {_fmt(vm.max())} MPa; the analysis's maximum "
-                               f"(Gauss points included) {_fmt(result.von_mises_max / 1e6)} MPa"))
-        if "utilisation" in pd:
-            ut = np.asarray(pd["utilisation"])[used]
-            fem_fields.append(("utilisation", "utilisation (stress / design strength)", "utilisation", ut,
-                               f"largest nodal value {_fmt(ut.max())}; the analysis's maximum "
-                               f"(Gauss points included) {_fmt(result.utilisation_max)}; limit 1"))
-        for key, label, short, values, info in fem_fields:
-            lo, hi = _range(values)
-            fields[key] = {"label": label, "short": short, "scale": _SCALES["fem"], "cmin": 0.0 if lo >= 0 else lo, "cmax": hi,
-                           "info": info, "traces": {fem_idx: {"visible": True, "intensity": arrays.add(f"fem_{key}", values)["$a"],
-                                                           "hovertemplate": f"%{{intensity:.4g}}<extra>{short}</extra>"}}}
-
-    def moved(points: np.ndarray) -> np.ndarray:
-        """Displacement of the nearest analysed node of every point (zero without a result)."""
-        out = np.zeros_like(points)
-        ok = np.all(np.isfinite(points), axis=1)
-        if tree is not None and ok.any():
-            out[ok] = disp[tree.query(points[ok])[1]]
-        return out
-
-    def deformable(indices, name: str, points: np.ndarray) -> None:
-        """The traces ``indices`` (sharing the arrays ``name``) follow the displacement."""
-        if tree is not None:
-            u = moved(points)
-            uref = {f"u{c}": arrays.add(f"{name}_u{c}", u[:, i])["$a"] for i, c in enumerate("xyz")}
-            deform.extend({"trace": idx, **{c: f"{name}_{c}" for c in "xyz"}, **uref} for idx in indices)
-
-    # ---------------------------------------------------------------- fabricated parts
-    # each kind twice on the same arrays: in its material's colour, and coloured by a field
-    # (plotly cannot drop a mesh's intensity once it has one)
-    part_idx: dict[str, tuple[int, int]] = {}
+        b.fem(result)
     if fabrication is not None:
-        from ..fabrication.partmesh import part_meshes
-        from ..fabrication.shopfiles import part_labels
-
-        fab = fabrication
-        meshes = part_meshes(fab)
-        labels = part_labels(fab)
-        names = {"panel": "panels", "wall": "walls", "joint": "joints"}
-        for kind, pm in meshes.items():
-            if not pm.count:
-                continue
-            text = np.asarray(labels[kind], dtype=object)[pm.part_of_point].tolist()
-            geometry = {"type": "mesh3d", "name": f"{names[kind]} ({pm.count})", **arrays.xyz(kind, pm.points),
-                        **arrays.index(kind, pm.triangles, len(pm.points)), "flatshading": True,
-                        "lighting": _LIGHT, "text": text, "legendgroup": kind, "showlegend": True}
-            plain = len(traces)
-            traces.append(_validated(geometry | {"color": _COLOURS[kind], "hovertemplate": "%{text}<extra></extra>"}))
-            traces.append(_validated(geometry | {"coloraxis": "coloraxis", "visible": False}))
-            part_idx[kind] = (plain, plain + 1)
-            deformable((plain, plain + 1), kind, pm.points)
-            n_points += len(pm.points)
-            n_tris += len(pm.triangles)
-        p = fab.parts
-        ev = np.nan_to_num(np.asarray(fab.e_dev, float)) * 1e3
-        fi = fab.mesh.face_indices
-        per_point = {"e_dev": {}, "panel_planarity": {}, "wall_planarity": {}}
-        if "panel" in part_idx:
-            offs = p.panels.offsets
-            corner_e = np.concatenate([np.concatenate([ev[fi[offs[f]:offs[f + 1]]]] * 2) for f in range(p.panels.count)])
-            per_point["e_dev"]["panel"] = corner_e
-            per_point["panel_planarity"]["panel"] = np.asarray(fab.face_planarity)[meshes["panel"].part_of_point] * 1e3
-        if "wall" in part_idx:
-            ends = np.nan_to_num(np.asarray(fab.e_dev_edge, float)) * 1e3  # (E, 2): v_i, v_j
-            per_point["e_dev"]["wall"] = np.tile(ends[:, [0, 1, 1, 0]], 2).ravel()
-            per_point["wall_planarity"]["wall"] = np.asarray(p.walls.planarity)[meshes["wall"].part_of_point] * 1e3
-        if "joint" in part_idx:
-            per_point["e_dev"]["joint"] = ev[p.joints.vertex][meshes["joint"].part_of_point]
-        worst = fab.worst_vertex
-        infos = {
-            "e_dev": ("e_dev [mm]", "e_dev [mm]", "e_dev", f"largest e_dev {_fmt(fab.e_dev_max * 1e3)} mm at vertex {worst} "
-                      f"(limit {_fmt(fab.edev_limit * 1e3)} mm); walls: e_dev at each end"),
-            "panel_planarity": ("panel planarity [mm]", "planarity [mm]", "planarity",
-                                f"largest corner distance of a panel to its plane {_fmt(float(np.max(fab.face_planarity)) * 1e3)} mm"),
-            "wall_planarity": ("wall planarity [mm]", "planarity [mm]", "planarity",
-                               f"largest corner distance of a wall's hanging quad to its plane "
-                               f"{_fmt(float(np.max(p.walls.planarity)) * 1e3 if p.walls.count else 0.0)} mm "
-                               "(the twist the flat cut part takes up)"),
-        }
-        shown = {"visible": True}
-        hidden = {"visible": False}
-        for key, by_kind in per_point.items():
-            if not by_kind:
-                continue
-            label, short, scale, info = infos[key]
-            lo, hi = _range(np.concatenate(list(by_kind.values())))
-            tr = {}
-            for kind, (plain, coloured) in part_idx.items():
-                if kind in by_kind:
-                    tr[plain] = hidden
-                    tr[coloured] = {"visible": True, "intensity": arrays.add(f"{kind}_{key}", by_kind[kind])["$a"],
-                                    "hovertemplate": f"%{{text}}<br>%{{intensity:.4g}} mm<extra>{short}</extra>"}
-                else:
-                    tr[plain], tr[coloured] = shown, hidden
-            if fem_idx is not None:
-                tr[fem_idx] = hidden
-            fields[key] = {"label": label, "short": short, "scale": _SCALES[scale], "cmin": min(lo, 0.0), "cmax": hi,
-                           "info": info, "traces": tr}
-        # the panels are the analysed mesh's solid form: with a FEM field on, they give way to it
-        for key in ("displacement", "von_mises", "utilisation"):
-            if key in fields:
-                for kind, (plain, coloured) in part_idx.items():
-                    fields[key]["traces"][plain] = hidden if kind == "panel" else shown
-                    fields[key]["traces"][coloured] = hidden
-        parts = {}
-        for plain, coloured in part_idx.values():
-            parts[plain], parts[coloured] = shown, hidden
-        if fem_idx is not None:
-            parts[fem_idx] = hidden
-        fields = {"parts": {"label": "parts (materials)", "short": "", "scale": None,
-                            "info": "panels, walls and joints in their materials' colours", "traces": parts}} | fields
-
-        # net edges and node axes
-        v = np.asarray(fab.mesh.vertices, float)
-        e = fab.mesh.edges
-        h = p.walls.height
-        for name, a, b, width, visible in (
-            ("net edges", v[e[:, 0]], v[e[:, 1]], 2, True),
-            ("node axes", v, v - h * np.asarray(fab.n_vertex, float), 3, "legendonly"),
-        ):
-            pts = _segments(a, b)
-            key = name.replace(" ", "_")
-            idx = len(traces)
-            traces.append(_validated({
-                "type": "scatter3d", "mode": "lines", "name": name, **arrays.xyz(key, pts),
-                "line": {"color": "#222222" if key == "net_edges" else "#1f5fbf", "width": width},
-                "connectgaps": False, "hoverinfo": "skip", "visible": visible,
-            }))
-            deformable((idx,), key, pts)
-
-    # ---------------------------------------------------------------- supports and loads
-    every = [t for t in (result.points if result is not None else None,
-                         fabrication.mesh.vertices if fabrication is not None else None) if t is not None]
+        b.parts(fabrication)
+    every = [np.asarray(x.points if x is result else x.mesh.vertices, float)
+             for x in (result, fabrication) if x is not None]
     size = float(np.linalg.norm(np.ptp(np.vstack(every), axis=0))) or 1.0
-    if supports is not None and len(supports):
-        s = np.asarray(supports, float).reshape(-1, 3)
-        traces.append(_validated({
-            "type": "scatter3d", "mode": "markers", "name": f"supports ({len(s)} points)", **arrays.xyz("supports", s),
-            "marker": {"symbol": "diamond", "size": 4, "color": "black"}, "hovertemplate": "support<extra></extra>",
-        }))
-    if loads is not None and len(loads):
-        rows = np.asarray(loads, float).reshape(-1, 6)
-        f = np.linalg.norm(rows[:, 3:], axis=1)
-        fmax = float(f.max()) or 1.0
-        tails, tips, heads, head_tris, text = [], [], [], [], []
-        for row, fi_ in zip(rows, f):
-            if fi_ <= 0:
-                continue
-            d = row[3:] / fi_
-            length = 0.1 * size * (0.3 + 0.7 * fi_ / fmax)
-            tails.append(row[:3] - d * length)
-            tips.append(row[:3] - d * 0.25 * length)
-            cp, ct = _cone(row[:3], d, 0.25 * length, 0.07 * length)
-            head_tris.append(ct + sum(len(q) for q in heads))
-            heads.append(cp)
-            text += [f"load {_fmt(fi_)} N"] * len(cp)
-        if heads:
-            shaft = _segments(np.array(tails), np.array(tips))
-            traces.append(_validated({
-                "type": "scatter3d", "mode": "lines", "name": f"loads (largest {_fmt(fmax)} N)",
-                **arrays.xyz("load_shaft", shaft), "line": {"color": "#d62728", "width": 6},
-                "connectgaps": False, "hoverinfo": "skip", "legendgroup": "loads",
-            }))
-            hp = np.vstack(heads)
-            traces.append(_validated({
-                "type": "mesh3d", "name": "load arrow heads", **arrays.xyz("load_head", hp),
-                **arrays.index("load_head", np.vstack(head_tris), len(hp)), "color": "#d62728",
-                "flatshading": True, "text": text, "hovertemplate": "%{text}<extra></extra>",
-                "legendgroup": "loads", "showlegend": False,
-            }))
+    if supports is not None:
+        b.supports(supports)
+    if loads is not None:
+        b.loads(loads, size)
 
-    # ---------------------------------------------------------------- magnification, layout
-    umax = float(np.max(np.linalg.norm(disp, axis=1))) if disp is not None and len(disp) else 0.0
+    umax = float(np.max(np.linalg.norm(b.disp, axis=1))) if b.disp is not None and len(b.disp) else 0.0
     if magnification is None:
         magnification = _nice(0.05 * size / umax) if umax > 0 else 1.0
-    elif not (isinstance(magnification, (int, float)) and math.isfinite(magnification) and magnification >= 0):
-        raise InputError(f"magnification must be a number >= 0, got {magnification!r}")
-    field_list = []
-    for key in FIELD_KEYS:
-        if key in fields:
-            fd = fields[key]
-            field_list.append({
-                "key": key, "label": fd["label"], "info": fd["info"],
-                "colorscale": colors.get_colorscale(fd["scale"]) if fd["scale"] else None,
-                "cmin": fd.get("cmin"), "cmax": fd.get("cmax"), "showscale": fd["scale"] is not None,
-                "colorbar_title": fd["short"],
-                "traces": [{"trace": int(i), **t} for i, t in fd["traces"].items()],
-            })
-    initial = "displacement" if "displacement" in fields else "parts"
+    fields = [{"key": key, "label": fd["label"], "info": fd["info"],
+               "colorscale": colors.get_colorscale(fd["scale"]) if fd["scale"] else None,
+               "cmin": fd["cmin"], "cmax": fd["cmax"], "showscale": fd["scale"] is not None,
+               "colorbar_title": fd["short"],
+               "traces": [{"trace": int(i), **t} for i, t in fd["traces"].items()]}
+              for key in FIELD_KEYS if (fd := b.fields.get(key)) is not None]
+    initial = "displacement" if "displacement" in b.fields else "parts"
     layout = {
         "margin": {"l": 0, "r": 0, "t": 0, "b": 0}, "paper_bgcolor": "white", "uirevision": "keep",
         "scene": {"aspectmode": "data", "xaxis": {"title": {"text": "x [m]"}}, "yaxis": {"title": {"text": "y [m]"}},
@@ -450,20 +475,20 @@ def write_viewer(
         "legend": {"x": 0.0, "y": 1.0, "bgcolor": "rgba(255,255,255,0.75)"},
         "font": {"family": "Helvetica, Arial, sans-serif", "size": 12},
     }
-    import plotly.graph_objects as go
-
     go.Layout(**layout)  # validated
-    data = {"arrays": arrays.specs, "traces": traces, "layout": layout, "fields": field_list,
-            "deform": deform, "magnification": magnification, "initial": {"field": initial, "deformed": tree is not None},
-            "has_displacement": tree is not None}
+    deformed = b.tree is not None
+    data = {"arrays": b.arrays.specs, "traces": b.traces, "layout": layout, "fields": fields, "deform": b.deform,
+            "magnification": magnification, "initial": {"field": initial, "deformed": deformed},
+            "has_displacement": deformed}
     blob = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("<", "\\u003c")
     js = get_plotlyjs()
     if "</script" in js.lower() or "<!--" in js:
         raise RuntimeError("the plotly.js bundle cannot be inlined in a <script> element as it is")
-    note = ("Panels, walls and joints as fabricated"
+    note = (("Panels, walls and joints as fabricated" if fabrication is not None else "The analysed mesh")
             + ("; FEM fields on the analysed mesh" if result is not None else "")
-            + (". Deformed shape: the analysed mesh moved by the magnification times its displacement, the "
-               "parts, edges and axes by the displacement of their nearest analysed node" if tree is not None else "")
+            + (". Deformed shape: the analysed mesh moved by the magnification times its displacement"
+               + (", the parts, edges and axes by the displacement of their nearest analysed node"
+                  if fabrication is not None else "") if deformed else "")
             + ". Drag to rotate, scroll to zoom; click a legend entry to hide it.")
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), autoescape=True)
     html = env.get_template("viewer.html.j2").render(
@@ -471,5 +496,5 @@ def write_viewer(
     path = Path(path)
     with atomic_path(path) as tmp:
         tmp.write_text(html, encoding="utf-8")
-    return {"path": path, "size_bytes": path.stat().st_size, "fields": [f["key"] for f in field_list],
-            "magnification": magnification, "points": n_points, "triangles": n_tris, "initial_field": initial}
+    return {"path": path, "size_bytes": path.stat().st_size, "fields": [f["key"] for f in fields],
+            "magnification": magnification, "points": b.n_points, "triangles": b.n_tris, "initial_field": initial}
