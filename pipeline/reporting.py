@@ -149,19 +149,27 @@ def _support_vertices(run: Run) -> dict[str, np.ndarray]:
 
 
 def _panel_utilisation(run: Run) -> np.ndarray | None:
-    """Largest utilisation on every panel (the FEM cells' part is the face), or None."""
+    """Largest utilisation on every panel, or None: over its cells (the FEM cells' part is
+    the face) and their nodes, so that the largest over the panels is the analysis's."""
     an, fab = run.outputs.get("fem"), run.outputs.get("fabricate")
     if an is None or fab is None:
         return None
-    cd = an.result.cell_data
+    res = an.result
+    cd = res.cell_data
     if "part" not in cd or "utilisation" not in cd:
         return None
     part = np.asarray(cd["part"], dtype=np.int64)
+    cell = np.asarray(cd["utilisation"], float)
     n = fab.parts.panels.count
-    if part.size == 0 or part.min() < 0 or part.max() >= n:
+    if part.size == 0 or part.size != cell.size or part.min() < 0 or part.max() >= n:
         return None
+    nodal = res.point_data.get("utilisation")
+    if nodal is not None:
+        at_nodes = np.concatenate([np.asarray(nodal)[np.asarray(b)].max(axis=1) for b in res.cells.values()])
+        if at_nodes.size == cell.size:
+            cell = np.maximum(cell, at_nodes)
     util = np.zeros(n)
-    np.maximum.at(util, part, np.asarray(cd["utilisation"], float))
+    np.maximum.at(util, part, cell)
     return util
 
 

@@ -84,7 +84,16 @@ def test_small_scene_end_to_end(small_run):
     # the interactive 3-D view beside the report, linked and embedded; the Rhino assembly
     assert (out / "viewer.html").stat().st_size > 1e6
     assert '<a href="viewer.html">' in html and '<iframe src="viewer.html"' in html
-    assert (out / "fabrication" / "assembly.3dm").stat().st_size > 0
+    import rhino3dm
+
+    model = rhino3dm.File3dm.Read(str(out / "fabrication" / "assembly.3dm"))
+    layer = {lay.Index: lay.Name for lay in model.Layers}
+    text = [(layer[o.Attributes.LayerIndex], dict(o.Attributes.GetUserStrings())) for o in model.Objects]
+    panel_util = [float(t["utilisation"]) for name, t in text if name == "panels"]
+    fem = json.loads((out / "summary.json").read_text())["metrics"]
+    assert max(panel_util) == pytest.approx(fem["max_utilisation"], rel=1e-8)
+    # corner-edges: the two ends of the short edge at each of the three corners
+    assert [t["support"] for name, t in text if name == "supports"] == ["corner-edges:clamped"] * 6
     import pypdf
 
     pdf = pypdf.PdfReader(out / "report.pdf")
