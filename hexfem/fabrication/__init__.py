@@ -1,5 +1,6 @@
 """Fabrication: node axes and e_dev (normals), panels and walls, pyramid joints, holes, the
-stage ``fabricate`` (stage) and the shop files (DXF, STL, STEP, BOM: shopfiles, stl, step)."""
+stage ``fabricate`` (stage), the parts' meshes (partmesh) and the shop files (DXF, STL, STEP,
+3DM, BOM: shopfiles, stl, step, rhino)."""
 
 from .stage import (
     AVERAGING,

@@ -1,2 +1,2 @@
-"""The report: pyvista off-screen renders (render), matplotlib figures (plots) and the HTML +
-PDF document with its templates (document, templates/)."""
+"""The report: pyvista off-screen renders (render), matplotlib figures (plots), the interactive
+3-D view (viewer) and the HTML + PDF document with its templates (document, templates/)."""
