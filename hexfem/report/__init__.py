@@ -1,2 +1,3 @@
-"""The report: pyvista off-screen renders (render), matplotlib figures (plots), numbers as text
-for tables and CSV (numbers) and the HTML + PDF document with its templates (document, templates/)."""
+"""The report: pyvista off-screen renders (render), matplotlib figures (plots), the interactive
+3-D view (viewer), numbers as text for tables and CSV (numbers) and the HTML + PDF document with
+its templates (document, templates/)."""
