@@ -131,8 +131,11 @@ def test_edev_limit_and_averaging_options(sphere):
     np.testing.assert_allclose(nv[i], acc / np.linalg.norm(acc), atol=1e-12)
 
 
-def test_walls_vertex_vs_edge_normals(sphere):
-    mesh, normals, fab = sphere
+def test_walls_on_averaged_normals_vs_edge_normals(sphere):
+    # the paper's construction (axes="average"); the exact axes are tested in test_axes.py
+    mesh, normals, _ = sphere
+    fab = fabricate(mesh, axes="average")
+    np.testing.assert_array_equal(fab.axes.directions, fab.n_vertex)
     w = fab.parts.walls
     e = mesh.edges
     # vertex mode: ends moved along n_avg(a,b,c) of each end vertex
@@ -149,7 +152,7 @@ def test_walls_vertex_vs_edge_normals(sphere):
         assert w.planarity[k] >= np.linalg.svd(c, compute_uv=False)[-1] / 2 - 1e-15
     assert w.planarity.max() > 1e-5
     assert fab.summary()["wall_planarity_max_m"] == pytest.approx(w.planarity.max())
-    planar = fabricate(mesh, wall_normal="edge").parts.walls
+    planar = fabricate(mesh, axes="average", wall_normal="edge").parts.walls
     assert planar.planarity.max() < 1e-12
 
 
@@ -167,9 +170,9 @@ def test_joints_are_watertight_with_closed_form_volume(sphere):
         v = _pyramid(apex, base) - _pyramid(qa, qb)
         assert chk["volume"] == pytest.approx(v, rel=1e-9)
         assert j.solid_volume[i] == pytest.approx(v, rel=1e-9)
-        # base corners at the proportion of each real edge, depth d below along n_avg(a,b,c)
+        # base corners at the proportion of each real edge, depth d below along the node axis
         vi = int(j.vertex[i])
-        n = fab.n_vertex[vi]
+        n = fab.axes.directions[vi]
         for s in range(3):
             e = j.edge_of_side[i, s]
             if e < 0:

@@ -1,6 +1,8 @@
-"""Fabrication: node axes and e_dev (normals), panels and walls, pyramid joints, holes, the
-stage ``fabricate`` (stage) and the shop files (DXF, STL, STEP, BOM: shopfiles, stl, step)."""
+"""Fabrication: node axes (axes), averaged normals and e_dev (normals), panels and walls,
+pyramid joints, holes, the stage ``fabricate`` (stage) and the shop files (DXF, STL, STEP,
+walls.obj, BOM: shopfiles, stl, step)."""
 
+from .axes import AXES, BoundarySolve, NodeAxes, node_axes
 from .stage import (
     AVERAGING,
     WALL_NORMALS,
@@ -16,5 +18,6 @@ from .stage import (
     fabricate,
 )
 
-__all__ = ["AVERAGING", "WALL_NORMALS", "Fabrication", "Holes", "Joints", "Panels", "Parts", "Walls",
-           "averaged_normals", "bill_of_materials", "deviation_error", "fabricate"]
+__all__ = ["AVERAGING", "AXES", "WALL_NORMALS", "BoundarySolve", "Fabrication", "Holes", "Joints", "NodeAxes",
+           "Panels", "Parts", "Walls", "averaged_normals", "bill_of_materials", "deviation_error", "fabricate",
+           "node_axes"]

@@ -1,9 +1,11 @@
 """Pyramid joints: hollow printed cups at the net's vertices, with their screw apertures.
 
 Joint at v_i: a hollow pyramid ("cup") with apex v_i and base corners
-``p_k = v_i + lambda v^k_ij - d n_avg(a,b,c)`` for the edges v^k_ij leaving v_i (ordered
-around the normal; a vertex with two edges gets a third, virtual direction opposite their
-bisector). Its lateral faces (v_i, p_k, p_k+1) are offset inwards by the shell thickness;
+``p_k = v_i + lambda v^k_ij - d a_i`` for the edges v^k_ij leaving v_i, with a_i the node axis
+(:mod:`hexfem.fabrication.axes`; ordered around the axis; a vertex with two edges gets a
+third, virtual direction opposite their bisector). The lateral edge v_i -> p_k lies in the
+plane of the edge and the axis, which holds the wall of that edge when the wall is built on
+the axes and is planar. Its lateral faces (v_i, p_k, p_k+1) are offset inwards by the shell thickness;
 the base stays open. Each lateral face carries one screw aperture next to each real wall it
 meets, and that wall carries the matching pilot hole where the screw axis meets it
 (:func:`hexfem.fabrication.holes.pilot_holes`).
@@ -327,7 +329,7 @@ def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportio
     ----------
     mesh : PolyMesh
     n_vertex : (N, 3)
-        Averaged vertex normals n_avg(a,b,c).
+        Unit node axes the joints are built along (``NodeAxes.directions``).
     walls : dict
         Wall arrays (see :func:`hexfem.fabrication.holes.pilot_holes`).
     proportion, depth, thickness, screw_diameter, screw_edge_distance : float

@@ -11,9 +11,9 @@ from ..net.geometry import frame_uv, plane_fit, shoelace, unit
 from .holes import Holes, panel_bolt_holes
 from ..net.polymesh import PolyMesh
 
-__all__ = ["WALL_NORMALS", "Panels", "Walls", "build_panels", "build_walls"]
+__all__ = ["WALL_NORMALS", "Panels", "Walls", "build_panels", "build_walls", "axis_gap"]
 
-#: How wall ends move: along the end vertex's normal, or along the edge normal at both ends.
+#: How wall ends move: along the end vertex's node axis, or along the edge normal at both ends.
 WALL_NORMALS = ("vertex", "edge")
 
 
@@ -62,20 +62,24 @@ class Panels:
 
 @dataclass(frozen=True, eq=False)
 class Walls:
-    """One wall per edge: quads hanging from the edges along the averaged normals.
+    """One wall per edge: quads hanging from the edges along the node axes.
 
     Attributes
     ----------
     edges : (E, 2)
         Vertex ids (rows of ``mesh.edges``).
     corners : (E, 4, 3)
-        ``v_i, v_j, v_j - h n_j, v_i - h n_i``.
+        ``v_i, v_j, v_j - h d_j, v_i - h d_i`` (d: the node axes, or the edge normal at both
+        ends with ``wall_normal="edge"``).
     uv : (E, 4, 2)
         Corners projected to the wall's least-squares plane, in its frame (origin v_i,
         x along the edge, y towards the panel side).
     normal, origin, x_axis, y_axis : (E, 3)
     planarity : (E,)
         Largest corner distance to the least-squares plane [m].
+    mid_corners : (E, 4, 3)
+        The cut part's corners in 3D: ``corners`` projected onto the least-squares plane (the
+        wall's mid-plane; what walls.obj and the STEP assembly hold).
     height, thickness : float
     area, volume : (E,)
     holes : Holes
@@ -89,6 +93,7 @@ class Walls:
     x_axis: np.ndarray
     y_axis: np.ndarray
     planarity: np.ndarray
+    mid_corners: np.ndarray
     height: float
     thickness: float
     area: np.ndarray
@@ -150,25 +155,27 @@ def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, *, thickness,
     ), dropped
 
 
-def build_walls(mesh: PolyMesh, n_edge: np.ndarray, n_vertex: np.ndarray, *, height, thickness,
+def build_walls(mesh: PolyMesh, n_edge: np.ndarray, axes: np.ndarray, *, height, thickness,
                 wall_normal) -> dict:
     """Wall geometry of every edge, as the fields of :class:`Walls` but ``volume`` and ``holes``.
 
     Parameters
     ----------
     mesh : PolyMesh
-    n_edge, n_vertex : (E, 3), (N, 3)
-        Averaged edge and vertex normals.
+    n_edge : (E, 3)
+        Averaged edge normals (they give the panel side).
+    axes : (N, 3)
+        Unit node axes (:func:`hexfem.fabrication.axes.node_axes`).
     height, thickness : float
         [m].
     wall_normal : {"vertex", "edge"}
-        The ends move along n_vertex of each end, or along n_edge at both.
+        The ends move along the axis of each end, or along n_edge at both.
     """
     e = mesh.edges
     v = mesh.vertices
     va, vb = v[e[:, 0]], v[e[:, 1]]
     if wall_normal == "vertex":
-        na, nb = n_vertex[e[:, 0]], n_vertex[e[:, 1]]
+        na, nb = axes[e[:, 0]], axes[e[:, 1]]
     else:
         na = nb = n_edge
     corners = np.stack([va, vb, vb - height * nb, va - height * na], axis=1)
@@ -187,5 +194,34 @@ def build_walls(mesh: PolyMesh, n_edge: np.ndarray, n_vertex: np.ndarray, *, hei
     planarity = np.abs(dist).max(axis=1)
     return dict(
         edges=e, corners=corners, uv=uv, normal=normal, origin=origin, x_axis=x, y_axis=y,
-        planarity=planarity, height=height, thickness=thickness, area=area,
+        planarity=planarity, mid_corners=projected, height=height, thickness=thickness, area=area,
     )
+
+
+def axis_gap(mesh: PolyMesh, mid_corners: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far the walls' cut parts miss the joint axes.
+
+    For every wall and each end v_i: the largest distance of the cut part's two corners at
+    that end (top and bottom, ``mid_corners``) from the axis line ``v_i + t d_i``.
+
+    Returns
+    -------
+    per_end : (E, 2)
+        [m] at ``edges[:, 0]`` and ``edges[:, 1]``.
+    per_vertex : (N,)
+        Largest over the walls at each vertex [m]; NaN for vertices in no edge.
+    """
+    e = mesh.edges
+    v = mesh.vertices
+    per_end = np.zeros((e.shape[0], 2))
+    for s, corner_ids in ((0, (0, 3)), (1, (1, 2))):
+        vi, di = v[e[:, s]], axes[e[:, s]]
+        for c in corner_ids:
+            rel = mid_corners[:, c] - vi
+            off = rel - np.einsum("ij,ij->i", rel, di)[:, None] * di
+            per_end[:, s] = np.maximum(per_end[:, s], np.linalg.norm(off, axis=1))
+    per_vertex = np.full(mesh.n_vertices, -np.inf)
+    np.maximum.at(per_vertex, e[:, 0], per_end[:, 0])
+    np.maximum.at(per_vertex, e[:, 1], per_end[:, 1])
+    per_vertex[~np.isfinite(per_vertex)] = np.nan
+    return per_end, per_vertex

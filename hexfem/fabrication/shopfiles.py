@@ -8,6 +8,9 @@ header says); the JSON/CSV bill is in SI units.
   ``W<edge> v<i>-v<j>``), laid out in rows of at most ``sheet_width``.
 * ``joints/joint_v<vertex>.stl``: one binary STL per joint with its screw apertures
   (24-gons joined by bores, triangulated here in numpy/scipy), its apex at the origin.
+* ``walls.obj``: one quad per wall (face e = wall of edge e), the cut part's outline on its
+  mid-plane (the wall's best-fit plane) in the structure's 3D position, in metres like the net;
+  corners v_i, v_j, bottom at v_j, bottom at v_i, four vertices per wall (not shared).
 * ``assembly.step``: panels (extruded outlines), walls (the flat cut parts, extruded about
   their best-fit planes) and joints, in place; volumes in the order joints (joint order), panels (face
   order), walls (edge order); holes and apertures only with ``step_holes`` (the DXF sheets
@@ -37,6 +40,7 @@ from ..units import MM
 
 __all__ = [
     "write_dxf_sheets",
+    "write_walls_obj",
     "write_stl",
     "read_stl",
     "joint_print_mesh",
@@ -130,6 +134,21 @@ def write_dxf_sheets(
     return out
 
 
+# ============================================================================ walls.obj
+def write_walls_obj(fab: Fabrication, path: str | Path) -> Path:
+    """Write the walls' mid-planes as an OBJ of quads (metres, in place; see the module doc)."""
+    path = Path(path)
+    wal = fab.parts.walls
+    pts = wal.mid_corners.reshape(-1, 3)
+    faces = np.arange(pts.shape[0]).reshape(-1, 4) + 1
+    lines = [f"# hexfem walls: {wal.count} walls (face e = wall of edge e), mid-planes, metres; "
+             f"axes {fab.axes.method}, height {wal.height:g} m, thickness {wal.thickness:g} m"]
+    lines += [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in pts]
+    lines += [f"f {a} {b} {c} {d}" for a, b, c, d in faces]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 # ============================================================================ bill
 _PART_FIELDS = ("part", "id", "label", "material", "thickness_m", "area_m2", "volume_m3", "mass_kg", "holes")
 
@@ -199,6 +218,7 @@ def write_shop_files(
     stl: bool = True,
     step: bool = True,
     bom: bool = True,
+    obj: bool = True,
     step_holes: bool = False,
     joint_apertures: bool = True,
 ) -> dict:
@@ -221,6 +241,10 @@ def write_shop_files(
         t0 = time.perf_counter()
         files += write_dxf_sheets(fab, directory)
         timings["dxf_s"] = time.perf_counter() - t0
+    if obj:
+        t0 = time.perf_counter()
+        files.append(write_walls_obj(fab, directory / "walls.obj"))
+        timings["obj_s"] = time.perf_counter() - t0
     if bom:
         t0 = time.perf_counter()
         files += write_bom(fab, directory)

@@ -7,15 +7,21 @@ Conventions (metres, radians; see :func:`fabricate`):
   net (the net is the panel's underside); walls and joints hang on the ``-n`` side.
 * ``n_avg(a,b)`` of an edge, ``n_avg(a,b,c)`` of a vertex and the deviation error
   ``e_dev(v_i) = max_j | h n_avg(a,b)_ij - h n_avg(a,b,c)_i |`` are defined in
-  :mod:`hexfem.fabrication.normals`. It is the mismatch between a planar wall (both ends moved along
-  its edge normal) and walls that meet on a common vertex axis.
-* Wall of edge ij: the quad ``v_i, v_j, v_j - h n_j, v_i - h n_i`` with ``n = n_avg(a,b,c)``
-  of each end vertex (``wall_normal="vertex"``, walls meet on the vertex axes and may twist)
-  or ``n = n_avg(a,b)`` at both ends (``"edge"``, planar walls). Non-planarity: the largest
-  corner distance to the wall's least-squares plane.
-* Joints (:mod:`hexfem.fabrication.joints`): a hollow pyramid at every vertex, with screw apertures
-  next to the walls; holes (:mod:`hexfem.fabrication.holes`): bolts along the panel and wall edges,
-  pilot holes where the joint screws meet the walls.
+  :mod:`hexfem.fabrication.normals`: the paper's measure of the mismatch between a planar wall
+  (both ends moved along its edge normal) and walls that meet on the averaged vertex axis. It is
+  reported whatever the construction.
+* Node axes d_i (:mod:`hexfem.fabrication.axes`): ``axes="offset"`` (default) the exact axes of
+  a torsion-free structure (walls planar and meeting on the axes), ``"average"`` the paper's
+  ``n_avg(a,b,c)``.
+* Wall of edge ij: the quad ``v_i, v_j, v_j - h d_j, v_i - h d_i`` (``wall_normal="vertex"``:
+  walls meet on the axes; planar with the offset axes, twisted with the averaged ones) or with
+  ``n_avg(a,b)`` at both ends (``"edge"``: planar walls that miss the axes). Non-planarity: the
+  largest corner distance to the wall's least-squares plane; the cut part is the quad projected
+  onto that plane. Axis gap: the largest distance of a cut part's corners at v_i from v_i's axis
+  (:func:`hexfem.fabrication.panels.axis_gap`), checked against ``edev_limit``.
+* Joints (:mod:`hexfem.fabrication.joints`): a hollow pyramid at every vertex along its axis, with
+  screw apertures next to the walls; holes (:mod:`hexfem.fabrication.holes`): bolts along the panel
+  and wall edges, pilot holes where the joint screws meet the walls.
 
 The names of those modules that make up the result are re-exported here.
 """
@@ -36,14 +42,17 @@ from ..net.geometry import check_closed_surface
 from .holes import Holes, drop_clashing, wall_bolt_holes
 from .joints import Joints, build_joints
 from ..materials import Material, as_material
+from .axes import AXES, NodeAxes, node_axes
 from .normals import AVERAGING, averaged_normals, deviation_error
-from .panels import WALL_NORMALS, Panels, Walls, build_panels, build_walls
+from .panels import WALL_NORMALS, Panels, Walls, axis_gap, build_panels, build_walls
 from ..net.polymesh import PolyMesh
 from ..validation import check_slenderness, check_span, choice, extent, positive_length
 
 __all__ = [
     "AVERAGING",
+    "AXES",
     "WALL_NORMALS",
+    "NodeAxes",
     "Holes",
     "Panels",
     "Walls",
@@ -84,14 +93,24 @@ class Fabrication:
         ``n_avg(a,b)`` per edge.
     n_vertex : (N, 3)
         ``n_avg(a,b,c)`` per vertex.
+    axes : NodeAxes
+        The node axes the walls and joints are built on.
     e_dev_edge : (E, 2)
-        Deviation at both ends of every edge [m].
+        The paper's deviation at both ends of every edge [m] (whatever the construction).
     e_dev : (N,)
         Deviation per vertex (max over its edges) [m]; NaN for unused vertices.
     e_dev_max : float
     edev_limit : float
+        The limit of e_dev and of the axis gap [m].
     edev_pass : bool
-        ``e_dev_max <= edev_limit``.
+        ``e_dev_max <= edev_limit``: the paper's construction would meet the limit.
+    axis_gap_edge : (E, 2)
+        How far each wall's cut part misses the joint axis at both ends [m].
+    axis_gap : (N,)
+        Largest over the walls at each vertex [m]; NaN for vertices in no edge.
+    axis_gap_max : float
+    axis_pass : bool
+        ``axis_gap_max <= edev_limit``: the walls meet their joints (the fabrication check).
     face_planarity : (F,)
         Input face planarity [m] (largest corner distance to the least-squares plane).
     options : Mapping
@@ -107,11 +126,16 @@ class Fabrication:
     face_normals: np.ndarray
     n_edge: np.ndarray
     n_vertex: np.ndarray
+    axes: NodeAxes
     e_dev_edge: np.ndarray
     e_dev: np.ndarray
     e_dev_max: float
     edev_limit: float
     edev_pass: bool
+    axis_gap_edge: np.ndarray
+    axis_gap: np.ndarray
+    axis_gap_max: float
+    axis_pass: bool
     face_planarity: np.ndarray
     options: Mapping
     dropped_holes: Mapping = field(default_factory=dict)
@@ -121,6 +145,11 @@ class Fabrication:
     def worst_vertex(self) -> int:
         """Vertex of the largest e_dev (-1 when there is none)."""
         return int(np.nanargmax(self.e_dev)) if np.any(np.isfinite(self.e_dev)) else -1
+
+    @property
+    def axis_gap_worst_vertex(self) -> int:
+        """Vertex of the largest axis gap (-1 when there is none)."""
+        return int(np.nanargmax(self.axis_gap)) if np.any(np.isfinite(self.axis_gap)) else -1
 
     def summary(self) -> dict:
         """JSON-ready figures (what ``hexfem fabricate`` writes to fabrication.json)."""
@@ -135,6 +164,14 @@ class Fabrication:
             "edev_limit_m": self.edev_limit,
             "edev_pass": self.edev_pass,
             "e_dev_fail_vertices": np.flatnonzero(np.nan_to_num(self.e_dev) > self.edev_limit),
+            "axes": self.axes.method,
+            "axis_gap_max_m": self.axis_gap_max,
+            "axis_gap_m": self.axis_gap,
+            "axis_gap_worst_vertex": self.axis_gap_worst_vertex,
+            "axis_gap_pass": self.axis_pass,
+            "axis_gap_fail_vertices": np.flatnonzero(np.nan_to_num(self.axis_gap) > self.edev_limit),
+            "axis_kind": self.axes.kind,
+            "axes_summary": self.axes.summary(),
             "wall_planarity_max_m": float(wp.max()) if wp.size else 0.0,
             "wall_planarity_m": wp,
             "wall_planarity_worst_edge": int(np.argmax(wp)) if wp.size else -1,
@@ -226,10 +263,12 @@ def fabricate(
     screw_edge_distance: float | None = None,
     holes_per_edge: int = 2,
     edev_limit: float = 0.004,
+    axes: str = "offset",
     averaging: str = "unit",
     wall_normal: str = "vertex",
     planarity_tol: float = 1e-3,
     on_nonplanar: str = "error",
+    on_unconverged: str = "error",
     panel_material: "Material | str" = "plywood",
     wall_material: "Material | str" = "plywood",
     joint_material: "Material | str" = "petg",
@@ -251,8 +290,8 @@ def fabricate(
     joint_proportion : float
         lambda in (0, 0.5]: the joint's base corners lie at this fraction of each edge.
     joint_depth : float, optional
-        d: depth of the joint's base below the vertex along n_avg(a,b,c) [m];
-        default ``wall_height``.
+        d: depth of the joint's base below the vertex along its axis [m]; default
+        ``wall_height``.
     hole_diameter, screw_diameter : float
         Bolt holes (panels, walls) and joint screw apertures / wall pilot holes [m].
     edge_distance : float
@@ -263,14 +302,20 @@ def fabricate(
     holes_per_edge : int
         Bolt holes per edge on each panel and on each wall (0 for none).
     edev_limit : float
-        Pass/fail limit of e_dev [m] (4 mm).
+        Limit of the axis gap (the fabrication check) and of the paper's e_dev [m] (4 mm).
+    axes : {"offset", "average"}
+        Node axes: exact offset-mesh axes (planar walls meeting on them), or the paper's
+        averaged normals n_avg(a,b,c) (:mod:`hexfem.fabrication.axes`).
     averaging : {"unit", "area", "angle"}
     wall_normal : {"vertex", "edge"}
-        Wall ends moved along n_avg(a,b,c) of the end vertex, or along n_avg(a,b) of the edge.
+        Wall ends moved along the axis of the end vertex, or along n_avg(a,b) of the edge.
     planarity_tol : float
         Largest accepted corner distance of a face to its plane [m].
     on_nonplanar : {"error", "warn"}
         What a face beyond ``planarity_tol`` causes (panels are projected onto their planes).
+    on_unconverged : {"error", "warn"}
+        What a boundary-axis solve that does not converge causes (ConvergenceError, or a
+        ConvergenceWarning and its best iterate).
     panel_material, wall_material, joint_material : Material or str
 
     Returns
@@ -282,6 +327,8 @@ def fabricate(
     InputError
         Non-positive dimensions, unknown options, non-planar faces (``on_nonplanar="error"``),
         joints whose shell thickness does not fit.
+    ConvergenceError
+        The boundary axes did not converge (``on_unconverged="error"``).
     """
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
@@ -309,9 +356,11 @@ def fabricate(
     if isinstance(holes_per_edge, bool) or not isinstance(holes_per_edge, (int, np.integer)) or holes_per_edge < 0:
         raise InputError(f"holes_per_edge={holes_per_edge!r} is not allowed; give an integer >= 0")
     holes_per_edge = int(holes_per_edge)
+    axes = choice("axes", axes, AXES)
     averaging = choice("averaging", averaging, AVERAGING)
     wall_normal = choice("wall_normal", wall_normal, WALL_NORMALS)
     on_nonplanar = choice("on_nonplanar", on_nonplanar, ("error", "warn"))
+    on_unconverged = choice("on_unconverged", on_unconverged, ("error", "warn"))
     if edge_distance <= 0.5 * hole_diameter:
         raise InputError(
             f"edge_distance={edge_distance!r} m is not allowed; it must exceed the hole radius {0.5 * hole_diameter} m"
@@ -351,6 +400,9 @@ def fabricate(
     per_end, per_vertex = deviation_error(mesh, n_edge, n_vertex, wall_height=wall_height)
     e_dev_max = float(np.nanmax(per_vertex)) if np.any(np.isfinite(per_vertex)) else 0.0
     timings["normals_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    node = node_axes(mesh, method=axes, face_normals=nf, n_vertex=n_vertex, on_unconverged=on_unconverged)
+    timings["axes_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     panels, drop_panel = build_panels(
@@ -359,12 +411,15 @@ def fabricate(
     )
     timings["panels_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    walls = build_walls(mesh, n_edge, n_vertex, height=wall_height, thickness=wall_thickness, wall_normal=wall_normal)
+    walls = build_walls(mesh, n_edge, node.directions, height=wall_height, thickness=wall_thickness,
+                        wall_normal=wall_normal)
+    gap_end, gap = axis_gap(mesh, walls["mid_corners"], node.directions)
+    gap_max = float(np.nanmax(gap)) if np.any(np.isfinite(gap)) else 0.0
     bolts = wall_bolt_holes(walls, hole_diameter=hole_diameter, edge_distance=edge_distance, holes_per_edge=holes_per_edge)
     timings["walls_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     joints, pilots, drop_joint, drop_pilot = build_joints(
-        mesh, n_vertex, walls, proportion=joint_proportion, depth=joint_depth, thickness=joint_thickness,
+        mesh, node.directions, walls, proportion=joint_proportion, depth=joint_depth, thickness=joint_thickness,
         screw_diameter=screw_diameter, screw_edge_distance=screw_edge_distance,
     )
     timings["joints_s"] = time.perf_counter() - t0
@@ -397,10 +452,12 @@ def fabricate(
         "screw_edge_distance": screw_edge_distance,
         "holes_per_edge": holes_per_edge,
         "edev_limit": edev_limit,
+        "axes": axes,
         "averaging": averaging,
         "wall_normal": wall_normal,
         "planarity_tol": planarity_tol,
         "on_nonplanar": on_nonplanar,
+        "on_unconverged": on_unconverged,
         "materials": {k: m.to_dict() for k, m in materials.items()},
     }
     timings["total_s"] = time.perf_counter() - t_start
@@ -410,19 +467,25 @@ def fabricate(
         face_normals=_readonly(nf),
         n_edge=_readonly(n_edge),
         n_vertex=_readonly(n_vertex),
+        axes=node,
         e_dev_edge=_readonly(per_end),
         e_dev=_readonly(per_vertex),
         e_dev_max=e_dev_max,
         edev_limit=edev_limit,
         edev_pass=bool(e_dev_max <= edev_limit),
+        axis_gap_edge=_readonly(gap_end),
+        axis_gap=_readonly(gap),
+        axis_gap_max=gap_max,
+        axis_pass=bool(gap_max <= edev_limit),
         face_planarity=_readonly(planarity),
         options=dict(options),
         dropped_holes=dict(dropped),
         timings=dict(timings),
     )
     log.info(
-        "fabricate: %d panels, %d walls, %d joints; e_dev max %.3g mm (limit %.3g mm: %s); wall planarity max %.3g mm",
-        panels.count, walls_obj.count, joints.count, e_dev_max * 1e3, edev_limit * 1e3,
-        "pass" if fab.edev_pass else "FAIL", float(walls_obj.planarity.max()) * 1e3,
+        "fabricate: %d panels, %d walls, %d joints on %s axes; axis gap max %.3g mm (limit %.3g mm: %s); "
+        "wall planarity max %.3g mm; the paper's e_dev max %.3g mm",
+        panels.count, walls_obj.count, joints.count, axes, gap_max * 1e3, edev_limit * 1e3,
+        "pass" if fab.axis_pass else "FAIL", float(walls_obj.planarity.max()) * 1e3, e_dev_max * 1e3,
     )
     return fab
