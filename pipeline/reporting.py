@@ -167,28 +167,51 @@ def _fabricate_section(run: Run, out: Path, view_size) -> Section:
     e_dev = np.nan_to_num(fab.e_dev) * 1e3
     render_mesh(fab.mesh, out / name, scalars=e_dev, label="e_dev [mm]", title="Wall deviation e_dev",
                 view=View("perspective", view_size), cmap="magma_r")
-    figs.append(Figure(name, f"Deviation e_dev per vertex (limit {fmt(fab.edev_limit * 1e3)} mm)"))
+    figs.append(Figure(name, f"The paper's deviation e_dev per vertex: what walls on averaged normals would "
+                             f"miss their joints by (limit {fmt(fab.edev_limit * 1e3)} mm)"))
+    if fab.axes.method == "offset":
+        name = "fig_axes.png"
+        angle = np.degrees(np.nan_to_num(fab.axes.angle_to_average))
+        render_mesh(fab.mesh, out / name, scalars=angle, label="angle [deg]", title="Node axes against n_avg(a,b,c)",
+                    view=View("perspective", view_size), cmap="viridis")
+        figs.append(Figure(name, "Angle between each exact node axis and the averaged vertex normal"))
     bom = bill_of_materials(fab)
     parts = tuple((r["part"], fmt(r["count"]), r["material"], fmt(r["thickness_m"] * 1e3),
                    fmt(r["area_m2"]), fmt(r["volume_m3"]), fmt(r["mass_kg"]), fmt(r["holes"]))
                   for r in bom["parts"])
     walls = fab.parts.walls
+    ax = fab.axes.summary()
+    solve = ax["boundary_solve"]
+    kinds = ", ".join(f"{v} {k}" for k, v in ax["kinds"].items() if v)
     rows = (
-        ("e_dev max", f"{fmt(fab.e_dev_max * 1e3)} mm at vertex {fab.worst_vertex}"),
-        ("e_dev limit", f"{fmt(fab.edev_limit * 1e3)} mm"),
-        ("wall height / thickness", f"{fmt(walls.height)} m / {fmt(walls.thickness)} m"),
+        ("node axes", f"{fab.axes.method} ({kinds})"),
+        ("axis gap max (walls to their joint axes)", f"{fmt(fab.axis_gap_max * 1e3)} mm at vertex "
+                                                     f"{fab.axis_gap_worst_vertex}"),
         ("wall non-planarity max", f"{fmt(walls.planarity.max() * 1e3)} mm"),
+        ("the paper's e_dev max", f"{fmt(fab.e_dev_max * 1e3)} mm at vertex {fab.worst_vertex}"),
+        ("limit (axis gap; e_dev in the paper)", f"{fmt(fab.edev_limit * 1e3)} mm"),
+        ("axes against the averaged normals", f"up to {fmt(ax['angle_to_average_max_deg'])}°"),
+        ("boundary axes solve", f"{solve['unknowns']} unknowns, {solve['conditions']} walls, "
+                                f"{solve['iterations']} iterations, residual {fmt(solve['residual'])}"
+                                + ("" if solve["converged"] else ", NOT converged")),
+        ("wall height / thickness", f"{fmt(walls.height)} m / {fmt(walls.thickness)} m"),
         ("total mass", f"{fmt(bom['total_mass_kg'])} kg"),
         ("bolts / screws", f"{bom['hardware']['bolts']} / {bom['hardware']['screws']}"),
         ("shop files", ", ".join(sorted({Path(f).suffix for f in files.get("files", [])}))),
     )
     table = ("bill of materials", ("part", "count", "material", "thickness [mm]", "area [m²]",
                                    "volume [m³]", "mass [kg]", "holes"), parts)
+    construction = (
+        "the exact node axes of the offset mesh (Pottmann et al. 2007: torsion-free support "
+        "structures), so that every wall is planar and the walls at a vertex meet on its axis"
+        if fab.axes.method == "offset" else
+        "the averaged vertex normals n_avg(a,b,c), as in the paper (walls may twist)")
     return Section("Fabrication", rows=rows, tables=(table,), figures=tuple(figs),
-                   text="Panels with thickness, one wall per edge hung along the averaged vertex "
-                   "normals, pyramid joints at the vertices, bolt and screw holes. Cut sheets (DXF), "
-                   "joint prints (STL), the assembly (STEP) and the bill of materials are in "
-                   "fabrication/.")
+                   text="Panels with thickness, one wall per edge hung along " + construction + ", "
+                   "pyramid joints along the axes, bolt and screw holes. The paper's e_dev compares "
+                   "the 2-face and 3-face averaged normals: what walls on averaged normals would miss "
+                   "their joints by. Cut sheets (DXF), the walls' mid-planes (walls.obj), joint prints "
+                   "(STL), the assembly (STEP) and the bill of materials are in fabrication/.")
 
 
 def _fem_section(run: Run, out: Path, view_size) -> Section:
@@ -400,9 +423,11 @@ def _planarize_checks(run: Run) -> list[Check]:
 
 def _fabricate_checks(run: Run) -> list[Check]:
     fab = run.outputs["fabricate"]
-    return [Check("wall deviation e_dev", f"{fmt(fab.e_dev_max * 1e3)} mm",
-                  f"<= {fmt(fab.edev_limit * 1e3)} mm", bool(fab.edev_pass),
-                  "the joints must absorb this gap")]
+    note = (f"{fab.axes.method} axes, worst vertex {fab.axis_gap_worst_vertex}; the paper's e_dev "
+            f"(2-face against 3-face averaged normals) {fmt(fab.e_dev_max * 1e3)} mm, "
+            f"{'within' if fab.edev_pass else 'above'} the limit")
+    return [Check("walls meet their joints: axis gap", f"{fmt(fab.axis_gap_max * 1e3)} mm",
+                  f"<= {fmt(fab.edev_limit * 1e3)} mm", bool(fab.axis_pass), note)]
 
 
 def _fem_checks(run: Run) -> list[Check]:
@@ -506,11 +531,11 @@ def run_metrics(scene: Scene, run: Run) -> dict:
     """The figures a designer compares variants by (None where a stage did not run).
 
     Keys: panels, rise_m, mass_kg (bill of materials, or the analysed panels without
-    fabrication), max_utilisation, max_deflection_m, deflection_limit_m, e_dev_max_m,
-    planarity_max, passed (every check of the report).
+    fabrication), max_utilisation, max_deflection_m, deflection_limit_m, axis_gap_max_m,
+    e_dev_max_m (the paper's measure), planarity_max, passed (every check of the report).
     """
     out: dict = dict.fromkeys(("panels", "rise_m", "mass_kg", "max_utilisation", "max_deflection_m",
-                               "deflection_limit_m", "e_dev_max_m", "planarity_max"))
+                               "deflection_limit_m", "axis_gap_max_m", "e_dev_max_m", "planarity_max"))
     o = run.outputs
     if "grid" in o:
         out["panels"] = int(o["grid"].mesh.n_faces)
@@ -528,6 +553,7 @@ def run_metrics(scene: Scene, run: Run) -> dict:
         from hexfem.fabrication import bill_of_materials
 
         out["e_dev_max_m"] = float(o["fabricate"].e_dev_max)
+        out["axis_gap_max_m"] = float(o["fabricate"].axis_gap_max)
         out["mass_kg"] = float(bill_of_materials(o["fabricate"])["total_mass_kg"])
     out["passed"] = all(c.passed for c in run_checks(run))
     return out

@@ -101,7 +101,10 @@ class FabricateSection:
     wall_material: str = _f("plywood", "wall material name", check=_material)
     joint_material: str = _f("petg", "material of the printed joints", check=_material)
     hole_diameter: float = _f(0.006, "bolt hole diameter in m", lo=0.0, lo_open=True)
-    edev_limit: float = _f(0.004, "allowed wall deviation e_dev in m", lo=0.0, lo_open=True)
+    edev_limit: float = _f(0.004, "allowed gap between a wall and its joint axis in m; the paper's e_dev "
+                           "is shown against it too", lo=0.0, lo_open=True)
+    axes: str = _f("offset", "node axes: offset (exact, planar walls that meet their joints) or average "
+                   "(the paper's averaged normals)", choices=("offset", "average"))
 
 
 @dataclass(frozen=True)

@@ -82,6 +82,7 @@ def _fabricate(p: dict, inputs: dict):
         wall_thickness=p["wall_thickness"],
         hole_diameter=p["hole_diameter"],
         edev_limit=p["edev_limit"],
+        axes=p["axes"],
         panel_material=p["panel_material"],
         wall_material=p["wall_material"],
         joint_material=p["joint_material"],

@@ -49,7 +49,7 @@ TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
 
 # Columns of the table, in this order; metrics the pipeline adds later are appended after them.
 METRIC_COLUMNS = ("panels", "mass_kg", "max_utilisation", "max_deflection_m", "deflection_limit_m",
-                  "deflection_ratio", "e_dev_max_m", "planarity_max")
+                  "deflection_ratio", "axis_gap_max_m", "e_dev_max_m", "planarity_max")
 _SWEEP_KEYS = ("scene", "set", "vary", "variant")
 _RANGE = re.compile(r"^\s*([^:,]+):([^:,]+):([^:,]+)\s*$")
 _UNSAFE = re.compile(r"[^A-Za-z0-9.+-]+")
@@ -328,8 +328,9 @@ def scene_toml(scene: Scene) -> str:
 def variant_failures(scene: Scene, metrics: dict) -> list[str]:
     """Why a computed variant does not pass (empty: it passes).
 
-    Utilisation above 1, deflection above its limit, e_dev above ``fabricate.edev_limit``,
-    or ``metrics['passed']`` false; metrics that are None (stage not run) are not checked.
+    Utilisation above 1, deflection above its limit, an axis gap (walls missing their joints)
+    above ``fabricate.edev_limit``, or ``metrics['passed']`` false; metrics that are None
+    (stage not run) are not checked. The paper's e_dev is a figure of the variant, not a check.
     """
     out = []
     u = metrics.get("max_utilisation")
@@ -338,9 +339,9 @@ def variant_failures(scene: Scene, metrics: dict) -> list[str]:
     d, lim = metrics.get("max_deflection_m"), metrics.get("deflection_limit_m")
     if d is not None and lim is not None and not d <= lim:
         out.append(f"deflection {d * 1e3:.3g} mm > limit {lim * 1e3:.3g} mm")
-    e = metrics.get("e_dev_max_m")
-    if e is not None and not e <= scene.fabricate.edev_limit:
-        out.append(f"e_dev {e * 1e3:.3g} mm > limit {scene.fabricate.edev_limit * 1e3:.3g} mm")
+    g = metrics.get("axis_gap_max_m")
+    if g is not None and not g <= scene.fabricate.edev_limit:
+        out.append(f"axis gap {g * 1e3:.3g} mm > limit {scene.fabricate.edev_limit * 1e3:.3g} mm")
     if metrics.get("passed") is False and not out:
         out.append("a report check failed")
     return out

@@ -55,12 +55,17 @@ def _verdict_exit(out: Path) -> int:
 
 def test_exit_status_follows_the_verdict(small_run):
     _, out, proc = small_run
-    # the small scene fails the e_dev check honestly (4 panels, 1.5 m rise on 3 m: e_dev of
-    # several cm against 4 mm), so its run exits 1 after writing the whole report
+    # on the exact node axes the walls meet their joints although the paper's e_dev is several
+    # cm (4 panels, 1.5 m rise on 3 m); the small scene fails its joint check honestly (none of
+    # its vertices is shared by three panels), so its run exits 1 after writing the whole report
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["metrics"]["e_dev_max_m"] > 0.004 and not summary["metrics"]["passed"]
+    m = summary["metrics"]
+    assert m["axis_gap_max_m"] < 1e-9 and m["e_dev_max_m"] > 0.004 and not m["passed"]
     assert proc.returncode == 1
-    assert "verdict FAIL" in proc.stderr and "wall deviation e_dev" in proc.stderr
+    (verdict,) = [line for line in proc.stderr.splitlines() if "verdict FAIL" in line]
+    assert "joint region" in verdict and "axis gap" not in verdict
+    html = (out / "report.html").read_text()
+    assert "walls meet their joints: axis gap" in html and "the paper&#39;s e_dev" in html
     assert (out / "report.html").is_file() and (out / "report.pdf").is_file()
 
 
@@ -130,6 +135,8 @@ def test_wall_height_reruns_fabrication_onwards_only():
     changed = stage_keys(stages, scene.replace("fabricate.wall_height", 0.2))
     differs = {name for name in base if base[name] != changed[name]}
     assert differs == {"fabricate", "joint"}  # the joint sub-model models the bolt holes
+    paper = stage_keys(stages, scene.replace("fabricate.axes", "average"))
+    assert {name for name in base if base[name] != paper[name]} == {"fabricate", "joint"}
     # the panel thickness changes the self-weight: form finding onwards, not the grid
     thicker = stage_keys(stages, scene.replace("fabricate.panel_thickness", 0.018))
     assert base["grid"] == thicker["grid"]
@@ -172,6 +179,7 @@ def test_run_stages_in_memory():
         ('name = "x"\n[analysis]\nloads = ["gravity:-5x"]\n', "load 'gravity:-5x' must be"),
         ('name = "x"\n[report]\nimage_size = ["big"]\n', "report.image_size: image size must be two"),
         ('name = "x"\n[fabricate]\npanel_material = "oak"\n', "unknown material 'oak'"),
+        ('name = "x"\n[fabricate]\naxes = "exact"\n', "fabricate.axes must be one of offset, average"),
         ('name = "x"\n[formfind]\nsprings = ["stretch", "torsion"]\n', "spring types must be"),
         ('name = "x"\n[planarize]\nfixed = "corner"\n', "planarize.fixed: vertex selector 'corner'"),
     ],

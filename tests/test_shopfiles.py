@@ -32,7 +32,7 @@ def shop(tmp_path_factory):
 def test_files_listed(shop):
     fab, d, out = shop
     names = set(out["files"])
-    for f in ("panels.dxf", "walls.dxf", "assembly.step", "bom.json", "bom.csv", "parts.csv"):
+    for f in ("panels.dxf", "walls.dxf", "walls.obj", "assembly.step", "bom.json", "bom.csv", "parts.csv"):
         assert f in names and (d / f).stat().st_size > 0
     stls = sorted(n for n in names if n.startswith("joints/"))
     assert len(stls) == fab.parts.joints.count
@@ -74,6 +74,32 @@ def _inside(x, y, poly):
     a, b = poly, np.roll(poly, -1, axis=0)
     cross = ((a[:, 1] > y) != (b[:, 1] > y)) & (x < a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1] + 1e-300))
     return bool(cross.sum() % 2)
+
+
+def test_walls_obj_holds_every_wall_in_place(shop):
+    # read back with meshio (an independent reader): one planar quad per wall, its top edge on
+    # the net's edge, its bottom corners h below along the node axes, the quads at a vertex
+    # meeting in one bottom point (exact axes: walls planar and on the axes)
+    import meshio
+
+    fab, d, _ = shop
+    m = meshio.read(d / "walls.obj")
+    quads = m.cells_dict["quad"]
+    mesh, h = fab.mesh, fab.parts.walls.height
+    assert quads.shape == (mesh.n_edges, 4)
+    pts = m.points[quads]  # (E, 4, 3)
+    c = pts - pts.mean(axis=1, keepdims=True)
+    assert max(np.linalg.svd(q, compute_uv=False)[-1] for q in c) < 1e-9
+    v = mesh.vertices[mesh.edges]
+    np.testing.assert_allclose(pts[:, :2], v, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(pts[:, 3] - pts[:, 0], axis=1), h, rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(pts[:, 2] - pts[:, 1], axis=1), h, rtol=1e-12)
+    bottom = {}
+    for e, (a, b) in enumerate(mesh.edges):
+        for vid, p in ((a, pts[e, 3]), (b, pts[e, 2])):
+            bottom.setdefault(int(vid), []).append(p)
+    spread = max(np.ptp(np.array(ps), axis=0).max() for ps in bottom.values())
+    assert spread < 1e-12
 
 
 def test_joint_stl_reopen_watertight_with_expected_volume(shop):
@@ -163,6 +189,30 @@ def test_cli_fabricate_writes_summary(tmp_path):
     for f in s["files"]:
         assert (out / f).is_file()
     assert not list(tmp_path.glob(".fab*"))  # no temporary directory left behind
+    # the exact axes: the walls meet their joints; the keys per vertex in input order
+    assert s["axes"] == "offset" and s["axis_gap_pass"] is True and s["axis_gap_max_m"] < 1e-9
+    assert len(s["axis_gap_m"]) == mesh.n_vertices and s["wall_planarity_max_m"] < 1e-9
+    assert s["axes_summary"]["boundary_solve"]["converged"] is True
+
+
+def test_cli_paper_axes_and_the_fabrication_check_exit(tmp_path):
+    # --axes average: the paper's construction, whose twisted walls miss the joint axes by
+    # more than a tight limit (exit 3 with --edev-fail-exit); the offset axes pass it
+    mesh, _ = tangent_net(6)
+    obj = tmp_path / "net.obj"
+    write_obj(obj, mesh)
+    args = ["fabricate", str(obj), "-q", "--no-step", "--no-stl", "--edev-fail-exit", "--edev-limit", "0.0005"]
+    assert _cli([*args, "-o", str(tmp_path / "avg"), "--axes", "average"]) == 3
+    s = json.loads((tmp_path / "avg" / "fabrication.json").read_text())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        ref = fabricate(mesh, axes="average", edev_limit=0.0005)
+    assert s["axes"] == "average" and s["axis_gap_pass"] is False
+    np.testing.assert_allclose(s["axis_gap_m"], ref.axis_gap, rtol=1e-12)
+    assert s["axis_gap_max_m"] > 0.0005 and s["wall_planarity_max_m"] > 1e-4
+    assert _cli([*args, "-o", str(tmp_path / "off")]) == 0
+    s2 = json.loads((tmp_path / "off" / "fabrication.json").read_text())
+    assert s2["axis_gap_pass"] is True and s2["e_dev_max_m"] == s["e_dev_max_m"]
 
 
 def test_cli_bad_input(tmp_path, capsys):

@@ -215,7 +215,9 @@ def test_pareto_front_and_checks():
     assert variant_failures(scene, {"max_utilisation": 1.25}) == ["max utilisation 1.25 > 1"]
     assert variant_failures(scene, {"max_deflection_m": 0.03, "deflection_limit_m": 0.024}) == \
         ["deflection 30 mm > limit 24 mm"]
-    assert variant_failures(scene, {"e_dev_max_m": 0.005}) == ["e_dev 5 mm > limit 4 mm"]
+    # the walls missing their joints fail a variant; the paper's e_dev alone does not
+    assert variant_failures(scene, {"axis_gap_max_m": 0.005}) == ["axis gap 5 mm > limit 4 mm"]
+    assert variant_failures(scene, {"axis_gap_max_m": 1e-13, "e_dev_max_m": 0.005}) == []
     assert variant_failures(scene, {"passed": False}) == ["a report check failed"]
 
 

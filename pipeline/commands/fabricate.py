@@ -7,7 +7,7 @@ import logging
 import time
 import warnings
 
-from hexfem.errors import GeometryWarning
+from hexfem.errors import ConvergenceWarning, GeometryWarning
 from hexfem.files import atomic_dir
 from hexfem.net.io import read_mesh
 
@@ -36,7 +36,7 @@ _DIMENSIONS = (
     ("--joint-proportion", positive_float, 0.2, "F",
      "joint base corners at this fraction of each edge, (0, 0.5] (default {default:g})"),
     ("--joint-depth", positive_float, None, "M",
-     "joint depth along the vertex normal in m (default: the wall height)"),
+     "joint depth along the node axis in m (default: the wall height)"),
     ("--hole-diameter", positive_float, 0.007, "M",
      "bolt hole diameter in m, panels and walls (default {default:g})"),
     ("--screw-diameter", positive_float, 0.004, "M",
@@ -45,36 +45,44 @@ _DIMENSIONS = (
      "bolt hole distance from the panel edge / wall top in m (default {default:g})"),
     ("--holes-per-edge", nonnegative_int, 2, "K",
      "bolt holes per edge on every panel and wall (default {default})"),
-    ("--edev-limit", positive_float, 0.004, "M", "pass/fail limit of e_dev in m (default {default:g})"),
+    ("--edev-limit", positive_float, 0.004, "M",
+     "limit of the axis gap (the fabrication check) and of the paper's e_dev in m (default {default:g})"),
 )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from hexfem.fabrication import AVERAGING, WALL_NORMALS
+    from hexfem.fabrication import AVERAGING, AXES, WALL_NORMALS
     from hexfem.materials import material_names
 
     mats = ", ".join(material_names())
     p = sub.add_parser(
         "fabricate",
-        help="panels, walls, joints, holes, e_dev check and shop files (DXF, STL, STEP, BOM)",
+        help="panels, walls, joints, holes, axis-gap and e_dev checks and shop files (DXF, STL, STEP, BOM)",
         description="Fabrication geometry of a planar net: panels with thickness, a wall along "
-        "every edge hanging along the averaged vertex normals, the deviation error e_dev per "
-        "vertex, hollow pyramid joints with screw apertures, bolt holes. Writes "
-        "DIR/fabrication.json, panels.dxf, walls.dxf, joints/*.stl, assembly.step, bom.json, "
-        "bom.csv and parts.csv (shop files in mm).",
+        "every edge hanging along the node axes (exact offset-mesh axes: planar walls meeting "
+        "on them; or the paper's averaged normals), hollow pyramid joints along the axes with "
+        "screw apertures, bolt holes; the axis gap and the paper's deviation error e_dev per "
+        "vertex. Writes DIR/fabrication.json, panels.dxf, walls.dxf, walls.obj, joints/*.stl, "
+        "assembly.step, bom.json, bom.csv and parts.csv (shop files in mm, walls.obj in m).",
     )
     add_input(p, "planar polygon net (OBJ or any meshio format)")
     add_output(p, directory=True)
     add_options(p, _DIMENSIONS)
+    p.add_argument("--axes", choices=AXES, default="offset",
+                   help="node axes: offset (exact axes of the offset mesh, planar walls that meet "
+                   "their joints) or average (the paper's averaged normals n_avg(a,b,c)) "
+                   "(default offset)")
     p.add_argument("--averaging", choices=AVERAGING, default="unit",
                    help="weights of the averaged normals (default unit)")
     p.add_argument("--wall-normal", choices=WALL_NORMALS, default="vertex",
-                   help="wall ends along the vertex normal n_avg(a,b,c) or the edge normal "
+                   help="wall ends along the node axis of each end or the edge normal "
                    "n_avg(a,b) (default vertex)")
     p.add_argument("--planarity-tol", type=positive_float, default=1e-3, metavar="M",
                    help="largest accepted face planarity in m (default 0.001)")
     p.add_argument("--allow-nonplanar", action="store_true",
                    help="warn instead of failing on faces beyond --planarity-tol")
+    p.add_argument("--allow-unconverged", action="store_true",
+                   help="warn instead of failing when the boundary axes do not converge (exit 1)")
     p.add_argument("--panel-material", default="plywood", metavar="NAME", help=f"{mats} (default plywood)")
     p.add_argument("--wall-material", default="plywood", metavar="NAME", help="(default plywood)")
     p.add_argument("--joint-material", default="petg", metavar="NAME", help="(default petg)")
@@ -85,7 +93,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="cut the holes and joint apertures into the STEP too (about twice the time and "
                    "size; the DXF and STL files always have them)")
     p.add_argument("--edev-fail-exit", action="store_true",
-                   help="exit with status 3 when e_dev exceeds the limit (files are written)")
+                   help="exit with status 3 when the fabrication check fails: an axis gap above "
+                   "--edev-limit (files are written)")
     add_quiet(p)
     p.set_defaults(func=run)
 
@@ -100,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
     caught: list[str] = []
     with warnings.catch_warnings(record=True) as wlist:
         warnings.simplefilter("always", GeometryWarning)
+        warnings.simplefilter("always", ConvergenceWarning)
         fab = fabricate(
             mesh,
             panel_thickness=args.panel_thickness,
@@ -113,10 +123,12 @@ def run(args: argparse.Namespace) -> int:
             edge_distance=args.edge_distance,
             holes_per_edge=args.holes_per_edge,
             edev_limit=args.edev_limit,
+            axes=args.axes,
             averaging=args.averaging,
             wall_normal=args.wall_normal,
             planarity_tol=args.planarity_tol,
             on_nonplanar="warn" if args.allow_nonplanar else "error",
+            on_unconverged="warn" if args.allow_unconverged else "error",
             panel_material=args.panel_material,
             wall_material=args.wall_material,
             joint_material=args.joint_material,
@@ -143,14 +155,16 @@ def run(args: argparse.Namespace) -> int:
         summary["versions"] = versions()
         (tmp / "fabrication.json").write_text(json_text(summary, indent=1))
     log.info(
-        "fabricate: %d panels, %d walls, %d joints, %.1f kg; e_dev max %.2f mm (limit %.2f mm): %s -> %s",
+        "fabricate: %d panels, %d walls, %d joints, %.1f kg on %s axes; axis gap max %.2g mm (limit %.2f mm): "
+        "%s; wall non-planarity max %.2g mm; the paper's e_dev max %.2f mm -> %s",
         fab.parts.panels.count, fab.parts.walls.count, fab.parts.joints.count, summary["total_mass_kg"],
-        fab.e_dev_max * 1e3, fab.edev_limit * 1e3, "pass" if fab.edev_pass else "FAIL", out,
+        fab.axes.method, fab.axis_gap_max * 1e3, fab.edev_limit * 1e3, "pass" if fab.axis_pass else "FAIL",
+        summary["wall_planarity_max_m"] * 1e3, fab.e_dev_max * 1e3, out,
     )
-    if not fab.edev_pass:
+    if not fab.axis_pass:
         log.warning(
-            "e_dev %.2f mm at vertex %d exceeds the limit %.2f mm",
-            fab.e_dev_max * 1e3, fab.worst_vertex, fab.edev_limit * 1e3,
+            "the walls miss their joints: axis gap %.2f mm at vertex %d exceeds the limit %.2f mm",
+            fab.axis_gap_max * 1e3, fab.axis_gap_worst_vertex, fab.edev_limit * 1e3,
         )
         if args.edev_fail_exit:
             return 3
