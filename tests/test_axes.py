@@ -250,7 +250,20 @@ def test_boundary_axes_match_an_independent_slsqp_solve(name):
     kinds = fab.axes.counts()
     assert s.unknowns == kinds["two-face"] + 2 * kinds["one-face"]
     assert s.conditions == int(mesh.boundary_edge_mask.sum())
-    assert s.converged and s.residual <= 1e-12 and s.iterations <= 10
+    assert s.converged and s.minimum and s.residual <= 1e-12 and s.iterations <= 10
+
+
+def test_the_minimum_check_reads_the_reduced_hessian():
+    # H = diag(1, -1) is indefinite; on the tangent space of J = [0 1] (the x axis) it is +1
+    # (a minimum), on that of J = [1 0] (the y axis) it is -1 (a saddle)
+    import scipy.sparse as sp
+
+    from hexfem.fabrication.axes import _is_minimum
+
+    H = sp.diags([1.0, -1.0])
+    assert _is_minimum(H, sp.csr_matrix([[0.0, 1.0]])) is True
+    assert _is_minimum(H, sp.csr_matrix([[1.0, 0.0]])) is False
+    assert _is_minimum(sp.diags([2.0, 3.0]), sp.csr_matrix([[1.0, 1.0]])) is True
 
 
 def test_the_default_pavilion_counts():
@@ -322,6 +335,42 @@ def test_high_valence_vertices_get_the_least_squares_axis_and_report_the_gap():
         assert fab.axes.bisector_residual[i] > 1e-6  # no exact axis: walls twist ...
     assert fab.axis_gap[inner].min() > 1e-7  # ... and miss the axes by a gap that is reported
     assert fab.summary()["axis_gap_max_m"] == pytest.approx(np.nanmax(fab.axis_gap))
+
+
+def test_an_over_determined_boundary_leaves_one_wall_per_run_out():
+    # a triangulated grid on z = 0.2 x^2 + 0.1 y^2 + 0.05 x y (triangles are planar; diagonals
+    # (i, j)-(i+1, j+1)): every boundary vertex but the corners lies in three triangles (its
+    # axis fixed by its two interior walls); corners (0, 0) and (k, k) lie in two (one free
+    # angle, between two fixed axes: two walls, one angle), (k, 0) and (0, k) in one (two
+    # angles, two walls). Expected: the walls between two fixed axes and one wall at each
+    # two-face corner are left out; every other boundary wall is planar
+    k = 4
+    x = np.linspace(0.0, 2.0, k + 1)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    v = np.column_stack([X.ravel(), Y.ravel(), (0.2 * X**2 + 0.1 * Y**2 + 0.05 * X * Y).ravel()])
+    idx = np.arange((k + 1) ** 2).reshape(k + 1, k + 1)
+    faces = [f for i in range(k) for j in range(k)
+             for f in ([idx[i, j], idx[i + 1, j], idx[i + 1, j + 1]], [idx[i, j], idx[i + 1, j + 1], idx[i, j + 1]])]
+    mesh = PolyMesh.from_faces(v, faces)
+    nf = mesh.face_planes()[0]
+    _, nv = averaged_normals(mesh, face_normals=nf)
+    ax = node_axes(mesh, face_normals=nf, n_vertex=nv)
+    nfaces = np.bincount(np.concatenate(faces), minlength=mesh.n_vertices)
+    assert sorted(np.flatnonzero(nfaces[mesh.boundary_vertices] < 3)) == sorted(
+        np.flatnonzero(np.isin(mesh.boundary_vertices, [idx[0, 0], idx[k, k], idx[k, 0], idx[0, k]])))
+    bnd = np.flatnonzero(mesh.boundary_edge_mask)
+    both_fixed = {int(e) for e in bnd if (nfaces[mesh.edges[e]] >= 3).all()}
+    out = set(ax.boundary.unenforced.tolist())
+    assert both_fixed <= out
+    rest = out - both_fixed
+    assert len(rest) == 2 and {int(idx[0, 0]), int(idx[k, k])} == {
+        int(i) for e in rest for i in mesh.edges[e] if nfaces[i] == 2}
+    assert ax.boundary.converged
+    d = ax.directions
+    for e in set(bnd.tolist()) - out:
+        a, b = mesh.edges[e]
+        t = (v[b] - v[a]) / np.linalg.norm(v[b] - v[a])
+        assert abs(np.dot(t, np.cross(d[a], d[b]))) <= 1e-12
 
 
 def test_average_axes_gap_is_the_edge_normal_offset():

@@ -42,6 +42,7 @@ import scipy.sparse.linalg as spla
 
 from ..arrays import readonly as _readonly
 from ..errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError
+from ..linalg import negative_eigenvalues
 from ..net.geometry import unit
 from ..net.polymesh import PolyMesh
 from ..validation import choice
@@ -80,6 +81,10 @@ class BoundarySolve:
     stationarity : float
         Largest entry of the Lagrangian's gradient [-].
     converged : bool
+    minimum : bool or None
+        The KKT point is a strict local minimum (the KKT matrix's inertia, read off its
+        L D L^T factorisation: as many negative eigenvalues as conditions); None when the
+        factorisation could not tell.
     time_s : float
     """
 
@@ -90,6 +95,7 @@ class BoundarySolve:
     residual: float = 0.0
     stationarity: float = 0.0
     converged: bool = True
+    minimum: bool | None = True
     time_s: float = 0.0
 
     def summary(self) -> dict:
@@ -98,7 +104,7 @@ class BoundarySolve:
             "unknowns": self.unknowns, "conditions": self.conditions,
             "unenforced_walls": self.unenforced, "iterations": self.iterations,
             "residual": self.residual, "stationarity": self.stationarity,
-            "converged": self.converged, "time_s": self.time_s,
+            "converged": self.converged, "minimum": self.minimum, "time_s": self.time_s,
         }
 
 
@@ -298,6 +304,54 @@ def _skew(e: np.ndarray) -> np.ndarray:
                      np.stack([-e[:, 1], e[:, 0], z], -1)], axis=1)
 
 
+def _is_minimum(H: sp.spmatrix, J: sp.spmatrix) -> bool | None:
+    """Whether a KKT point is a strict local minimum: the Lagrangian's Hessian positive
+    definite on the conditions' tangent space.
+
+    A positive definite H suffices (its L D L^T pivots, :func:`hexfem.linalg.negative_eigenvalues`);
+    otherwise the reduced Hessian Z^T H Z (Z a null-space basis of J, by SVD) is checked for
+    up to 3000 unknowns. None when neither could tell.
+    """
+    neg = negative_eigenvalues(sp.csr_matrix(H))
+    if neg == 0:
+        return True
+    if H.shape[0] > 3000:
+        return None
+    Z = scipy.linalg.null_space(J.toarray())
+    return bool(Z.shape[1] == 0 or np.linalg.eigvalsh(Z.T @ (H @ Z)).min() > 0)
+
+
+def _overdetermined_walls(mesh: PolyMesh, free: np.ndarray, two_face: np.ndarray) -> np.ndarray:
+    """Edge ids of the boundary walls that over-determine the boundary axes.
+
+    Along a boundary loop, the free axes between two fixed ones (vertices whose interior
+    walls fix their axis) have a wall more than unknowns when they are all two-face vertices
+    (k free angles, k + 1 walls); the wall from the run's last vertex to the fixed one is
+    returned for each such run. Runs with a one-face vertex, and loops without fixed axes,
+    have at least as many unknowns as walls.
+    """
+    bmask = mesh.boundary_edge_mask
+    edge_id = {tuple(e): k for k, e in zip(np.flatnonzero(bmask).tolist(), mesh.edges[bmask].tolist())}
+    out = []
+    for loop in mesh.boundary_loops:
+        loop = loop.tolist()
+        fixed = [k for k, i in enumerate(loop) if not free[i]]
+        if not fixed:
+            continue
+        loop = loop[fixed[0]:] + loop[: fixed[0]] + [loop[fixed[0]]]  # from a fixed vertex back to it
+        run: list[int] = []
+        for a, b in zip(loop[:-1], loop[1:]):
+            if free[b]:
+                run.append(b)
+                continue
+            if run and all(two_face[i] for i in run):
+                key = (min(a, b), max(a, b))
+                if key in edge_id:
+                    out.append(edge_id[key])
+            run = []
+    return np.array(sorted(out), np.int64)
+
+
 def _boundary_solve(mesh: PolyMesh, d0: np.ndarray, free: np.ndarray, two_face: np.ndarray, m_of: np.ndarray,
                     target: np.ndarray, *, tol: float, max_iter: int) -> tuple[np.ndarray, BoundarySolve]:
     """Newton on the KKT system of the boundary problem (module docstring).
@@ -342,25 +396,15 @@ def _boundary_solve(mesh: PolyMesh, d0: np.ndarray, free: np.ndarray, two_face: 
                           shape=(nu + lin.size + be.shape[0], 3 * nu))
         return c, J
 
-    X = D[ui].copy()
-    c, J = assemble(X)
-    # conditions that depend on the others at the start (an over-determined chain between
-    # fixed axes) are left out; unit-length and bisector rows weigh more so that they stay
-    rows_all = np.arange(J.shape[0])
-    weight = np.where(rows_all < nu + lin.size, 10.0, 1.0)
-    Jw = (sp.diags(weight) @ J).toarray()
-    _, R, piv = scipy.linalg.qr(Jw.T, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(R))
-    rank = int(np.sum(diag > 1e-9 * max(diag.max(initial=0.0), 1.0)))
-    dropped = np.sort(piv[rank:])
-    dropped_walls = dropped[dropped >= nu + lin.size] - nu - lin.size
-    if dropped_walls.size:
-        keep = np.ones(be.shape[0], bool)
-        keep[dropped_walls] = False
+    # a run of two-face vertices between two fixed axes has one wall more than free angles:
+    # its last wall is left out (and reported); the solve then has full rank generically
+    over = _overdetermined_walls(mesh, free, two_face)
+    if over.size:
+        keep = ~np.isin(be_ids, over)
         unenforced = np.sort(np.concatenate([unenforced, be_ids[~keep]]))
         be, be_ids, pa, pb, ehat = be[keep], be_ids[keep], pa[keep], pb[keep], ehat[keep]
-        c, J = assemble(X)
-    nc = c.size
+    X = D[ui].copy()
+    nc = nu + lin.size + be.shape[0]
     lam = np.zeros(nc)
     both = (pa >= 0) & (pb >= 0)
     Kx = _skew(ehat[both])
@@ -385,21 +429,24 @@ def _boundary_solve(mesh: PolyMesh, d0: np.ndarray, free: np.ndarray, two_face: 
             H = H + off + off.T
         return H
 
+    def newton_step(X, lam, c, J):
+        """The Newton step and the new multipliers."""
+        K = sp.bmat([[hessian(lam), J.T], [J, None]], format="csc")
+        rhs = -np.concatenate([2.0 * (X - T).ravel(), c])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", spla.MatrixRankWarning)
+            sol = spla.spsolve(K, rhs)
+        if not np.all(np.isfinite(sol)):  # singular: a least-squares step
+            sol = np.linalg.lstsq(K.toarray(), rhs, rcond=None)[0]
+        return sol[: 3 * nu].reshape(-1, 3), sol[3 * nu:]
+
     c, J, g = kkt_residual(X, lam)
     phi = float(g @ g + c @ c)
     it = 0
     converged = False
     best = (np.abs(c[nu + lin.size:]).max(initial=0.0), X.copy())
     for it in range(1, max_iter + 1):
-        H = hessian(lam)
-        K = sp.bmat([[H, J.T], [J, None]], format="csc")
-        rhs = -np.concatenate([2.0 * (X - T).ravel(), c])
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", spla.MatrixRankWarning)
-            sol = spla.spsolve(K, rhs)
-        if not np.all(np.isfinite(sol)):
-            sol = np.linalg.lstsq(K.toarray(), rhs, rcond=None)[0]
-        dx, lam_new = sol[: 3 * nu].reshape(-1, 3), sol[3 * nu:]
+        dx, lam_new = newton_step(X, lam, c, J)
         alpha = 1.0
         for _ in range(30):
             Xt, lt = X + alpha * dx, lam + alpha * (lam_new - lam)
@@ -418,6 +465,7 @@ def _boundary_solve(mesh: PolyMesh, d0: np.ndarray, free: np.ndarray, two_face: 
     if not converged:
         X = best[1]
         c, J, g = kkt_residual(X, lam)
+    minimum = _is_minimum(hessian(lam), J)
     X = unit(X)
     D[ui] = X
     di, dj = D[be[:, 0]], D[be[:, 1]]
@@ -425,7 +473,7 @@ def _boundary_solve(mesh: PolyMesh, d0: np.ndarray, free: np.ndarray, two_face: 
     out = BoundarySolve(
         unknowns=int(2 * (nu - lin.size) + lin.size), conditions=int(be.shape[0]),
         unenforced=_readonly(unenforced.astype(np.int64)), iterations=it, residual=residual,
-        stationarity=float(np.abs(g).max(initial=0.0)), converged=converged,
+        stationarity=float(np.abs(g).max(initial=0.0)), converged=converged, minimum=minimum,
         time_s=time.perf_counter() - t0,
     )
     log.debug("node axes: boundary solve %d unknowns, %d conditions, %d iterations, residual %.3g",
