@@ -165,7 +165,7 @@ def _fabricate_section(run: Run, out: Path, view_size) -> Section:
     figs = []
     name = "fig_edev.png"
     e_dev = np.nan_to_num(fab.e_dev) * 1e3
-    render_mesh(fab.mesh, out / name, scalars=e_dev, label="e_dev [mm]", title="Wall deviation e_dev",
+    render_mesh(fab.mesh, out / name, scalars=e_dev, label="e_dev [mm]", title="The paper's wall deviation e_dev",
                 view=View("perspective", view_size), cmap="magma_r")
     figs.append(Figure(name, f"The paper's deviation e_dev per vertex: what walls on averaged normals would "
                              f"miss their joints by (limit {fmt(fab.edev_limit * 1e3)} mm)"))

@@ -296,6 +296,13 @@ def test_flat_net_axes_are_the_normal():
     fab = fabricate(net.mesh)
     np.testing.assert_allclose(fab.axes.directions, np.tile([0.0, 0.0, 1.0], (net.mesh.n_vertices, 1)), atol=1e-15)
     assert fab.axis_gap_max < 1e-15 and fab.axes.boundary.converged
+    # nearly flat (a 10 km sphere: neighbouring normals 7e-5 rad apart, where the offset
+    # planes' intersection is ill-conditioned): the bisector-plane formulation stays exact
+    mesh = tangent_net(9, radius=1e4)[0]
+    fab = fabricate(mesh)
+    w = fab.parts.walls
+    assert max(plane_of(w.corners[e])[2] for e in range(w.count)) <= 1e-12
+    assert fab.axis_gap_max <= 1e-12 and fab.axes.boundary.converged
 
 
 def quad_net(k: int = 4) -> PolyMesh:

@@ -5,8 +5,8 @@ Joint at v_i: a hollow pyramid ("cup") with apex v_i and base corners
 (:mod:`hexfem.fabrication.axes`; ordered around the axis; a vertex with two edges gets a
 third, virtual direction opposite their bisector). The lateral edge v_i -> p_k lies in the
 plane of the edge and the axis, which holds the wall of that edge when the wall is built on
-the axes and is planar. Its lateral faces (v_i, p_k, p_k+1) are offset inwards by the shell thickness;
-the base stays open. Each lateral face carries one screw aperture next to each real wall it
+the axes and is planar. The lateral faces (v_i, p_k, p_k+1) are offset inwards by the shell
+thickness; the base stays open. Each lateral face carries one screw aperture next to each real wall it
 meets, and that wall carries the matching pilot hole where the screw axis meets it
 (:func:`hexfem.fabrication.holes.pilot_holes`).
 """

@@ -82,7 +82,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--allow-nonplanar", action="store_true",
                    help="warn instead of failing on faces beyond --planarity-tol")
     p.add_argument("--allow-unconverged", action="store_true",
-                   help="warn instead of failing when the boundary axes do not converge (exit 1)")
+                   help="warn instead of stopping (exit 1) when the boundary node axes do not converge")
     p.add_argument("--panel-material", default="plywood", metavar="NAME", help=f"{mats} (default plywood)")
     p.add_argument("--wall-material", default="plywood", metavar="NAME", help="(default plywood)")
     p.add_argument("--joint-material", default="petg", metavar="NAME", help="(default petg)")
