@@ -120,14 +120,19 @@ def test_3dm_reread_has_every_part_on_its_layer_with_user_text(fab, tmp_path):
         q = obj.Geometry.Location
         assert text["kind"] == "support" and text["support"] == "corners:pinned" and text["vertex"] == str(v)
         assert np.array_equal([q.X, q.Y, q.Z], fab.mesh.vertices[v])
-    h = p.walls.height
+    # each axis runs from its vertex to where the walls' lower corners at that vertex sit
+    # (corners v_i, v_j, v_j - h a_j, v_i - h a_i of every wall of edge (i, j))
+    bottom = {}
+    for (i, j), c in zip(p.walls.edges, p.walls.corners):
+        bottom.setdefault(int(i), c[3])
+        bottom.setdefault(int(j), c[2])
     for v, obj in enumerate(layers["node axes"]):
         line = obj.Geometry.Line
         a = np.array([line.From.X, line.From.Y, line.From.Z])
         b = np.array([line.To.X, line.To.Y, line.To.Z])
         assert _text(obj)["vertex"] == str(v)
         assert np.allclose(a, fab.mesh.vertices[v], atol=1e-12)
-        assert np.allclose(b, fab.mesh.vertices[v] - h * fab.n_vertex[v], atol=1e-12)
+        assert np.allclose(b, bottom[v], atol=1e-12)
 
 
 def test_without_analysis_the_panels_say_not_analysed(fab, tmp_path):

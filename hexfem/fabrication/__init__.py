@@ -1,7 +1,8 @@
-"""Fabrication: node axes and e_dev (normals), panels and walls, pyramid joints, holes, the
-stage ``fabricate`` (stage), the parts' meshes (partmesh) and the shop files (DXF, STL, STEP,
-3DM, BOM: shopfiles, stl, step, rhino)."""
+"""Fabrication: node axes (axes), averaged normals and e_dev (normals), panels and walls,
+pyramid joints, holes, the stage ``fabricate`` (stage), the parts' meshes (partmesh) and the shop
+files (DXF, STL, STEP, 3DM, walls.obj, BOM: shopfiles, stl, step, rhino)."""
 
+from .axes import AXES, BoundarySolve, NodeAxes, node_axes
 from .stage import (
     AVERAGING,
     WALL_NORMALS,
@@ -17,5 +18,6 @@ from .stage import (
     fabricate,
 )
 
-__all__ = ["AVERAGING", "WALL_NORMALS", "Fabrication", "Holes", "Joints", "Panels", "Parts", "Walls",
-           "averaged_normals", "bill_of_materials", "deviation_error", "fabricate"]
+__all__ = ["AVERAGING", "AXES", "WALL_NORMALS", "BoundarySolve", "Fabrication", "Holes", "Joints", "NodeAxes",
+           "Panels", "Parts", "Walls", "averaged_normals", "bill_of_materials", "deviation_error", "fabricate",
+           "node_axes"]

@@ -10,7 +10,7 @@ Layers and objects (one object per part, named by its label):
 * ``walls``: one closed mesh per wall, the flat cut part in place;
 * ``joints``: one closed mesh per joint, with its screw apertures (the STL print mesh in place);
 * ``supports``: a point at every net vertex a support holds;
-* ``node axes``: a line per vertex from v_i along ``-h n_avg(a,b,c)`` (h the wall height),
+* ``node axes``: a line per vertex from v_i along ``-h d_i``, the fabrication's node axis (h the wall height),
   the axis the walls and the joint meet on.
 
 Mesh vertices are stored in double precision. Every object carries attribute user text
@@ -168,9 +168,9 @@ def write_rhino(
     h = p.walls.height
     used = np.unique(fi)
     for v in used.tolist():
-        a, b = vertices[v], vertices[v] - h * np.asarray(fab.n_vertex[v], float)
+        a, b = vertices[v], vertices[v] - h * np.asarray(fab.axes.directions[v], float)
         text = {"id": f"A v{v}", "kind": "node_axis", "index": str(v), "vertex": str(v), "e_dev_m": _num(e_dev[v]),
-                "length_m": _num(h)}
+                "axis_gap_m": _num(fab.axis_gap[v]), "axes": fab.axes.method, "length_m": _num(h)}
         model.Objects.AddLine(r3.Point3d(*a.tolist()), r3.Point3d(*b.tolist()), attributes("node axes", text))
     path = Path(path)
     with atomic_path(path) as tmp:

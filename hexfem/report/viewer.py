@@ -9,7 +9,7 @@ Content-Security-Policy forbids every request; scripts and styles are inline). I
 * the fabricated parts in place (:mod:`hexfem.fabrication.partmesh`: panels, walls, joints),
   with e_dev [mm] (per vertex on the panel corners and the joints, per wall end on the
   walls), the panel planarity and the wall planarity [mm];
-* the net's edges, the node axes (each vertex along ``-h n_avg(a,b,c)``), the supports
+* the net's edges, the node axes (each vertex along ``-h d_i``, the fabrication's axis), the supports
   (markers) and the loads (arrows);
 * the deformed shape as a toggle: points moved by magnification x displacement (the parts by
   the displacement of their nearest analysed node), the magnification stated and editable.
@@ -338,7 +338,7 @@ class _Build:
         e = fab.mesh.edges
         for key, name, a0, b0, colour, width, visible in (
             ("net_edges", "net edges", v[e[:, 0]], v[e[:, 1]], "#222222", 2, True),
-            ("node_axes", "node axes", v, v - p.walls.height * np.asarray(fab.n_vertex, float), "#1f5fbf", 3, "legendonly"),
+            ("node_axes", "node axes", v, v - p.walls.height * np.asarray(fab.axes.directions, float), "#1f5fbf", 3, "legendonly"),
         ):
             pts = _segments(a0, b0)
             i = self.add({"type": "scatter3d", "mode": "lines", "name": name, **a.xyz(key, pts),

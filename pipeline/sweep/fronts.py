@@ -14,8 +14,9 @@ from ..scene import Scene
 def variant_failures(scene: Scene, metrics: dict) -> list[str]:
     """Why a computed variant does not pass (empty: it passes).
 
-    Utilisation above 1, deflection above its limit, e_dev above ``fabricate.edev_limit``,
-    or ``metrics['passed']`` false; metrics that are None (stage not run) are not checked.
+    Utilisation above 1, deflection above its limit, an axis gap (walls missing their joints)
+    above ``fabricate.edev_limit``, or ``metrics['passed']`` false; metrics that are None
+    (stage not run) are not checked. The paper's e_dev is a figure of the variant, not a check.
     """
     out = []
     u = metrics.get("max_utilisation")
@@ -24,9 +25,9 @@ def variant_failures(scene: Scene, metrics: dict) -> list[str]:
     d, lim = metrics.get("max_deflection_m"), metrics.get("deflection_limit_m")
     if d is not None and lim is not None and not d <= lim:
         out.append(f"deflection {d * 1e3:.3g} mm > limit {lim * 1e3:.3g} mm")
-    e = metrics.get("e_dev_max_m")
-    if e is not None and not e <= scene.fabricate.edev_limit:
-        out.append(f"e_dev {e * 1e3:.3g} mm > limit {scene.fabricate.edev_limit * 1e3:.3g} mm")
+    g = metrics.get("axis_gap_max_m")
+    if g is not None and not g <= scene.fabricate.edev_limit:
+        out.append(f"axis gap {g * 1e3:.3g} mm > limit {scene.fabricate.edev_limit * 1e3:.3g} mm")
     if metrics.get("passed") is False and not out:
         out.append("a report check failed")
     return out

@@ -15,7 +15,7 @@ TEMPLATE_DIR = Path(__file__).resolve().parent.parent / "templates"
 
 # Columns of the table, in this order; metrics the pipeline adds later are appended after them.
 METRIC_COLUMNS = ("panels", "mass_kg", "max_utilisation", "max_deflection_m", "deflection_limit_m",
-                  "deflection_ratio", "e_dev_max_m", "planarity_max")
+                  "deflection_ratio", "axis_gap_max_m", "e_dev_max_m", "planarity_max")
 
 
 def _rows(result: SweepResult) -> tuple[list[str], list[dict]]:
