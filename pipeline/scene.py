@@ -10,6 +10,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, get_origin, get_type_hints
 
+from hexfem.defaults import HOLE_DIAMETER_M, PANEL_MATERIAL, PANEL_THICKNESS_M, SPRING_STIFFNESS_N_M
 from hexfem.errors import InputError
 
 __all__ = ["Scene", "load_scene", "scene_from_dict", "SCENES_DIR"]
@@ -78,7 +79,7 @@ class GridSection:
 class FormfindSection:
     supports: str = _f("corners", "supported vertices: corners, boundary or ids", check=_selector)
     rise: float = _f(1.5, "target height of the shell in m (0: use stiffness)", lo=0.0)
-    stiffness: float = _f(1000.0, "stretch stiffness in N/m when rise = 0", lo=0.0, lo_open=True)
+    stiffness: float = _f(SPRING_STIFFNESS_N_M, "stretch stiffness in N/m when rise = 0", lo=0.0, lo_open=True)
     method: str = _f("newton", "solver", choices=("newton", "dr", "rk4"))
     springs: list = _f(["stretch", "shear", "bend"], "spring types", check=_springs)
     rest_length_factor: float = _f(1.0, "rest length / initial length", lo=0.0)
@@ -94,13 +95,13 @@ class PlanarizeSection:
 
 @dataclass(frozen=True)
 class FabricateSection:
-    panel_thickness: float = _f(0.012, "panel thickness in m", lo=0.0, lo_open=True)
-    panel_material: str = _f("plywood", "panel material name", check=_material)
+    panel_thickness: float = _f(PANEL_THICKNESS_M, "panel thickness in m", lo=0.0, lo_open=True)
+    panel_material: str = _f(PANEL_MATERIAL, "panel material name", check=_material)
     wall_height: float = _f(0.1, "wall height in m", lo=0.0, lo_open=True)
     wall_thickness: float = _f(0.012, "wall thickness in m", lo=0.0, lo_open=True)
     wall_material: str = _f("plywood", "wall material name", check=_material)
     joint_material: str = _f("petg", "material of the printed joints", check=_material)
-    hole_diameter: float = _f(0.006, "bolt hole diameter in m", lo=0.0, lo_open=True)
+    hole_diameter: float = _f(HOLE_DIAMETER_M, "bolt hole diameter in m (M6 clearance, ISO 273 coarse)", lo=0.0, lo_open=True)
     edev_limit: float = _f(0.004, "allowed gap between a wall and its joint axis in m; the paper's e_dev "
                            "is shown against it too", lo=0.0, lo_open=True)
     axes: str = _f("offset", "node axes: offset (exact, planar walls that meet their joints) or average "

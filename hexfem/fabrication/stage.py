@@ -37,6 +37,7 @@ from typing import Mapping
 import numpy as np
 
 from ..arrays import readonly as _readonly
+from ..defaults import HOLE_DIAMETER_M
 from ..errors import GeometryWarning, InputError
 from ..net.geometry import check_closed_surface
 from .holes import Holes, drop_clashing, wall_bolt_holes
@@ -257,7 +258,7 @@ def fabricate(
     joint_thickness: float = 0.005,
     joint_proportion: float = 0.2,
     joint_depth: float | None = None,
-    hole_diameter: float = 0.007,
+    hole_diameter: float = HOLE_DIAMETER_M,
     screw_diameter: float = 0.004,
     edge_distance: float = 0.02,
     screw_edge_distance: float | None = None,

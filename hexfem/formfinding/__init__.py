@@ -9,6 +9,7 @@ from .stage import (
     Equilibrium,
     FormFound,
     check_mechanism,
+    default_areal_density,
     form_find,
     lumped_masses,
     negative_modes,
@@ -16,4 +17,4 @@ from .stage import (
 )
 
 __all__ = ["DEFAULT_MAX_ITER", "DEFAULT_TOL", "GRAVITY", "METHODS", "Equilibrium", "FormFound",
-           "check_mechanism", "form_find", "lumped_masses", "negative_modes", "solve_equilibrium"]
+           "check_mechanism", "default_areal_density", "form_find", "lumped_masses", "negative_modes", "solve_equilibrium"]

@@ -31,7 +31,9 @@ from .equilibrium import (
     negative_modes,
     solve_equilibrium,
 )
+from ..defaults import PANEL_MATERIAL, PANEL_THICKNESS_M, SPRING_STIFFNESS_N_M
 from ..errors import ConvergenceError, GeometryWarning, InputError
+from ..materials import get_material
 from ..net.polymesh import PolyMesh
 from ..net.selection import select_vertices
 from .springs import (
@@ -54,6 +56,7 @@ __all__ = [
     "lumped_masses",
     "negative_modes",
     "form_find",
+    "default_areal_density",
     "DEFAULT_TOL",
     "DEFAULT_MAX_ITER",
 ]
@@ -191,6 +194,12 @@ class FormFound:
         }
 
 
+def default_areal_density() -> float:
+    """Panel mass per area in kg/m^2 of the default panels: thickness x density of the default
+    material (:mod:`hexfem.defaults`, :mod:`hexfem.materials`)."""
+    return PANEL_THICKNESS_M * get_material(PANEL_MATERIAL).density
+
+
 def lumped_masses(mesh: PolyMesh, *, areal_density_kg_m2: float) -> np.ndarray:
     """(V,) particle masses in kg: each face's area x areal density, shared equally by its corners."""
     rho = number(areal_density_kg_m2, "areal_density_kg_m2")
@@ -221,12 +230,12 @@ def form_find(
     *,
     supports: str | Iterable[int] = "corners",
     springs: Iterable[str] | str = SPRING_TYPES,
-    stiffness: float | Mapping[str, float] = 1e4,
+    stiffness: float | Mapping[str, float] = SPRING_STIFFNESS_N_M,
     rest_length_factor: float | Mapping[str, float] = 1.0,
     damping: float | Mapping[str, float] = 0.0,
     viscosity: float | None = None,
     mass: float | None = None,
-    areal_density_kg_m2: float = 7.2,
+    areal_density_kg_m2: float | None = None,
     gravity: float = GRAVITY,
     rise: float | None = None,
     rise_tol: float = 1e-6,
@@ -262,7 +271,8 @@ def form_find(
         Uniform particle mass in kg. Default: lumped self-weight, each panel's area x
         ``areal_density_kg_m2`` shared by its corners (computed on the input geometry).
     areal_density_kg_m2 : float
-        Panel mass per area (12 mm plywood: 0.012 m x 600 kg/m^3 = 7.2 kg/m^2).
+        Panel mass per area (default :func:`default_areal_density`: 12 mm plywood,
+        0.012 m x 550 kg/m^3 = 6.6 kg/m^2).
     gravity : float
         g in m/s^2 (load (0, 0, -m g)).
     rise : float, optional
@@ -307,6 +317,8 @@ def form_find(
                              rest_length_factor=rest_length_factor, damping=damping)
     if not np.any(base.active()):
         raise InputError("stiffness: every spring has K = 0; give a positive stiffness")
+    if areal_density_kg_m2 is None:
+        areal_density_kg_m2 = default_areal_density()
     if mass is None:
         masses = lumped_masses(mesh, areal_density_kg_m2=areal_density_kg_m2)
         mass_mode = {"mass_mode": "areal_density", "areal_density_kg_m2": float(areal_density_kg_m2)}

@@ -7,6 +7,7 @@ import logging
 import time
 import warnings
 
+from hexfem.defaults import HOLE_DIAMETER_M
 from hexfem.errors import ConvergenceWarning, GeometryWarning
 from hexfem.files import atomic_dir
 from hexfem.net.io import read_mesh
@@ -37,7 +38,7 @@ _DIMENSIONS = (
      "joint base corners at this fraction of each edge, (0, 0.5] (default {default:g})"),
     ("--joint-depth", positive_float, None, "M",
      "joint depth along the node axis in m (default: the wall height)"),
-    ("--hole-diameter", positive_float, 0.007, "M",
+    ("--hole-diameter", positive_float, HOLE_DIAMETER_M, "M",
      "bolt hole diameter in m, panels and walls (default {default:g})"),
     ("--screw-diameter", positive_float, 0.004, "M",
      "joint screw aperture / wall pilot hole diameter in m (default {default:g})"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
+from hexfem.defaults import PANEL_MATERIAL, PANEL_THICKNESS_M, SPRING_STIFFNESS_N_M
 from hexfem.errors import InputError
 from hexfem.formfinding import DEFAULT_TOL, GRAVITY, METHODS, form_find
 from hexfem.net.io import read_mesh
@@ -44,8 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "one factor (their ratios from --stiffness are kept)")
     p.add_argument("--rise-tol", type=positive_float, default=1e-6, metavar="T",
                    help="relative tolerance on the rise (default 1e-6)")
-    p.add_argument("--stiffness", default="1e4", metavar="K",
-                   help=f"spring stiffness in N/m: {_PER_TYPE_HELP} (default 1e4)")
+    p.add_argument("--stiffness", default=f"{SPRING_STIFFNESS_N_M:g}", metavar="K",
+                   help=f"spring stiffness in N/m: {_PER_TYPE_HELP} (default {SPRING_STIFFNESS_N_M:g})")
     p.add_argument("--rest-length-factor", default="1", metavar="F",
                    help=f"rest length = initial length x F, 0 allowed: {_PER_TYPE_HELP} (default 1)")
     p.add_argument("--damping", default="0", metavar="C",
@@ -54,9 +55,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="drag per particle in N s/m (rk4 only; default: critical for the slowest mode)")
     p.add_argument("--mass", type=positive_float, metavar="KG",
                    help="uniform mass per particle in kg (default: panel area x areal density)")
-    p.add_argument("--areal-density", type=nonnegative_float, default=7.2, metavar="KG_M2",
-                   help="panel mass per area in kg/m^2 for the lumped self-weight "
-                   "(default 7.2: 12 mm plywood at 600 kg/m^3)")
+    p.add_argument("--areal-density", type=nonnegative_float, default=None, metavar="KG_M2",
+                   help="panel mass per area in kg/m^2 for the lumped self-weight (default: "
+                   f"{PANEL_THICKNESS_M * 1e3:g} mm {PANEL_MATERIAL} from hexfem.materials, as a "
+                   "scene's panels)")
     p.add_argument("--gravity", type=positive_float, default=GRAVITY, metavar="G",
                    help=f"gravity in m/s^2 (default {GRAVITY})")
     p.add_argument("--method", choices=METHODS, default="newton",
@@ -112,7 +114,7 @@ def _with_default(value, default: float):
 def run(args: argparse.Namespace) -> int:
     out = require_output(args.output)
     mesh = read_mesh(args.input)
-    stiffness = _with_default(parse_per_type(args.stiffness, "--stiffness"), 1e4)
+    stiffness = _with_default(parse_per_type(args.stiffness, "--stiffness"), SPRING_STIFFNESS_N_M)
     factor = _with_default(parse_per_type(args.rest_length_factor, "--rest-length-factor"), 1.0)
     damping = _with_default(parse_per_type(args.damping, "--damping"), 0.0)
     result = form_find(
