@@ -104,6 +104,8 @@ def _planarize_section(run: Run, out: Path, view_size) -> Section:
         ("planarity after: max / mean", f"{fmt(pl.planarity.max())} / {fmt(pl.planarity.mean())}"),
         ("planarity after: max [m]", fmt(pl.planarity_m.max())),
         ("closeness |q - p|: max / mean", f"{fmt(pl.closeness_m.max())} m / {fmt(pl.closeness_m.mean())} m"),
+        ("closeness / mean edge: max / mean", f"{fmt(100 * pl.closeness_max_m / _mean_edge(pl))} % / "
+         f"{fmt(100 * pl.closeness_mean_m / _mean_edge(pl))} % of {fmt(_mean_edge(pl))} m"),
         ("fixed vertices", fmt(len(pl.fixed))),
         ("iterations (warm start)", f"{pl.iterations} ({pl.warm_start_iterations})"),
         ("non-convex panels / bow-ties", f"{nonconvex} / {bowties}"),
@@ -591,12 +593,19 @@ def build_report(scene: Scene, run: Run, out: Path, *, total_time: float) -> dic
 
 
 
+def _mean_edge(pl) -> float:
+    """Mean edge length in m of the planarized net (the scale closeness is read against)."""
+    return float(pl.mesh.edge_lengths.mean())
+
+
 def run_metrics(scene: Scene, run: Run) -> dict:
     """The figures a designer compares variants by (None where a stage did not run).
 
     Keys: panels, rise_m, mass_kg (bill of materials, or the analysed panels without
     fabrication), max_utilisation, max_deflection_m, deflection_limit_m, axis_gap_max_m,
-    e_dev_max_m (the paper's measure), planarity_max, passed (every check of the report).
+    e_dev_max_m (the paper's measure), planarity_max, closeness_max_m / closeness_mean_m (how
+    far planarization moved the form-found vertices) with mean_edge_m (the planarized net's
+    mean edge, to read them against), passed (every check of the report).
     """
     out: dict = dict.fromkeys(("panels", "rise_m", "mass_kg", "max_utilisation", "max_deflection_m",
                                "deflection_limit_m", "axis_gap_max_m", "e_dev_max_m", "planarity_max"))
@@ -606,7 +615,13 @@ def run_metrics(scene: Scene, run: Run) -> dict:
     if "formfind" in o:
         out["rise_m"] = float(o["formfind"].max_height_m)
     if "planarize" in o:
-        out["planarity_max"] = float(o["planarize"].planarity.max())
+        pl = o["planarize"]
+        out["planarity_max"] = float(pl.planarity.max())
+        # how far planarization moved the form-found net (the paper: planar hexagons "closely
+        # mirroring physics-generated mesh surfaces")
+        out["closeness_max_m"] = float(pl.closeness_max_m)
+        out["closeness_mean_m"] = float(pl.closeness_mean_m)
+        out["mean_edge_m"] = _mean_edge(pl)
     if "fem" in o:
         s = o["fem"].summary
         out["mass_kg"] = float(s["structure"]["mass_kg"])

@@ -106,6 +106,9 @@ def test_small_scene_end_to_end(small_run):
     assert "Summary" in pdf.pages[0].extract_text()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scene"] == "small" and len(summary["scene_sha256"]) == 64
+    # how far planarization moved the form, against the planarized net's own mean edge
+    m = summary["metrics"]
+    assert 0 < m["closeness_mean_m"] <= m["closeness_max_m"] < m["mean_edge_m"]
     assert "[1/" in proc.stderr  # progress lines
 
 
