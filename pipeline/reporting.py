@@ -236,6 +236,31 @@ def _fem_section(run: Run, out: Path, view_size) -> Section:
                    f"and self-weight; fields in {vtu} for ParaView.")
 
 
+def _reaction_rows(rows: list) -> tuple:
+    return tuple((str(r["group"]), r["support"], ", ".join(fmt(c, 3) for c in r["centroid_m"]),
+                  ", ".join(fmt(f, 4) for f in r["force_n"]), fmt(r["vertical_n"]), fmt(r["horizontal_n"]),
+                  ", ".join(fmt(m, 3) for m in r["moment_nm"]) if r["clamped"] else "-")
+                 for r in rows)
+
+
+_REACTION_HEADER = ("foot", "support", "centre [m]", "force Fx, Fy, Fz [N]", "vertical (up) [N]",
+                    "horizontal thrust [N]", "moment Mx, My, Mz [N m]")
+
+
+def _reactions_section(run: Run, out: Path, view_size) -> Section | None:
+    """Per-support reactions: what each foot's anchorage is designed for."""
+    s = run.outputs["fem"].summary
+    if not s.get("reactions"):
+        return None
+    tables = [("reactions of the analysed load on the structure", _REACTION_HEADER, _reaction_rows(s["reactions"]))]
+    text = ("The supported nodes are grouped into feet (nodes held by one support and connected along the "
+            "mesh or the net's edges); each foot's reaction is the sum of its nodal reactions, with the "
+            "moment about the foot's centre (where the support fixes rotations). Forces act on the structure: "
+            "the anchorage resists the opposite; the horizontal thrust is |(Fx, Fy)|. Their sum balances the "
+            f"applied load (equilibrium error {fmt(s['equilibrium_error'])}).")
+    return Section("Reactions", text=text, tables=tuple(tables))
+
+
 #: The timed phases of a solve, reported apart in the accuracy tables.
 _PHASE_HEADER = "mesh / assembly / solve [s]"
 
@@ -463,6 +488,7 @@ SECTION_BUILDERS = (
     ("planarize", _planarize_section),
     ("fabricate", _fabricate_section),
     ("fem", _fem_section),
+    ("fem", _reactions_section),
     ("fem", _accuracy_section),
     ("compare", _compare_section),
     ("joint", _joint_section),
@@ -507,10 +533,11 @@ def run_metrics(scene: Scene, run: Run) -> dict:
 
     Keys: panels, rise_m, mass_kg (bill of materials, or the analysed panels without
     fabrication), max_utilisation, max_deflection_m, deflection_limit_m, e_dev_max_m,
-    planarity_max, passed (every check of the report).
+    planarity_max, reactions_n (force on the structure of every support group, N),
+    passed (every check of the report).
     """
     out: dict = dict.fromkeys(("panels", "rise_m", "mass_kg", "max_utilisation", "max_deflection_m",
-                               "deflection_limit_m", "e_dev_max_m", "planarity_max"))
+                               "deflection_limit_m", "e_dev_max_m", "planarity_max", "reactions_n"))
     o = run.outputs
     if "grid" in o:
         out["panels"] = int(o["grid"].mesh.n_faces)
@@ -524,6 +551,7 @@ def run_metrics(scene: Scene, run: Run) -> dict:
         out["max_utilisation"] = float(s["max_utilisation"])
         out["max_deflection_m"] = float(s["max_deflection_m"])
         out["deflection_limit_m"] = float(s["deflection_limit_m"])
+        out["reactions_n"] = [list(map(float, r["force_n"])) for r in s.get("reactions", [])]
     if "fabricate" in o:
         from hexfem.fabrication import bill_of_materials
 

@@ -11,9 +11,10 @@ import numpy as np
 from ..errors import InputError
 from ..validation import positive
 from .problem import Loads, Structure, Support
+from .reactions import group_reactions, support_distance, support_groups
 from .results import FemResult
 
-__all__ = ["Analysis", "analyze", "MODELS", "support_distance", "EQUILIBRIUM_LIMIT"]
+__all__ = ["Analysis", "analyze", "MODELS", "support_distance", "result_reactions", "EQUILIBRIUM_LIMIT"]
 
 log = logging.getLogger("hexfem")
 
@@ -46,24 +47,6 @@ class Analysis:
         """Deflection within the span limit, utilisation <= 1 and equilibrium met."""
         s = self.summary
         return bool(s["deflection_ok"] and s["stress_ok"] and s["equilibrium_ok"])
-
-
-def support_distance(points: np.ndarray, supports) -> np.ndarray:
-    """(P,) distance in m from every point to the nearest supported point, line or plane."""
-    points = np.asarray(points, dtype=float)
-    d = np.full(len(points), np.inf)
-    for s in supports:
-        if len(s.points):
-            from scipy.spatial import cKDTree
-
-            d = np.minimum(d, cKDTree(s.points).query(points)[0])
-        for a, b in s.segments:
-            ab = b - a
-            t = np.clip((points - a) @ ab / max(float(ab @ ab), 1e-300), 0.0, 1.0)
-            d = np.minimum(d, np.linalg.norm(points - (a + t[:, None] * ab), axis=1))
-        for axis, value in s.planes:
-            d = np.minimum(d, np.abs(points[:, axis] - value))
-    return d
 
 
 def _run_model(model, structure, supports, loads, *, mesh_size, order, solver, layers=1):
@@ -187,6 +170,7 @@ def analyze(
                 "displacement_magnitude_m": float(np.linalg.norm(d)),
             })
     summary = res.summary()
+    summary["reactions"] = result_reactions(res, supports, structure.mesh)
     eq = summary["equilibrium_error"]
     timings = dict(summary["time_s"])
     timings["total"] = time.perf_counter() - t_start
@@ -216,12 +200,7 @@ def analyze(
             "thickness_m": [float(structure.thickness.min()), float(structure.thickness.max())],
             "materials": [m.to_dict() if hasattr(m, "to_dict") else str(m) for m in structure.materials],
         },
-        "loads": {
-            "self_weight": bool(loads.self_weight),
-            "gravity_m_s2": np.asarray(loads.gravity, float).tolist(),
-            "pressure_pa": float(loads.pressure),
-            "point_loads": np.asarray(loads.point_loads, float).tolist(),
-        },
+        "loads": loads.describe(),
         "supports": [{"label": s.label, "fixed": [bool(v) for v in s.fixed]} for s in supports],
     })
     if targeted is not None:
@@ -236,6 +215,13 @@ def analyze(
         res.model, defl, ratio, limit, res.von_mises_max / 1e6, res.utilisation_max, eq,
     )
     return Analysis(result=res, summary=summary, targeted=targeted)
+
+
+def result_reactions(res: FemResult, supports, mesh=None) -> list:
+    """Resultant reaction of every support group (foot) of a result (see :mod:`hexfem.fem.reactions`)."""
+    held = None if res.model.startswith("shell") else np.abs(res.reactions).sum(axis=1) > 0
+    groups = support_groups(res.points, res.cells, supports, mesh=mesh, held=held)
+    return group_reactions(groups, res.points, res.reactions, res.point_data.get("reaction_moment"))
 
 
 def _positive(name, value) -> float:

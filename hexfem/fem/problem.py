@@ -231,6 +231,26 @@ class Loads:
     pressure: float = 0.0
     point_loads: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
 
+    def face_traction(self, structure: Structure) -> np.ndarray:
+        """(F, 3) force per unit area of every part in N/m² (self-weight and pressure)."""
+        mesh = structure.mesh
+        t = np.zeros((mesh.n_faces, 3))
+        if self.self_weight:
+            t += (structure.density * structure.thickness)[:, None] * np.asarray(self.gravity, float)[None, :]
+        if self.pressure:
+            panel = structure.kind == PART_PANEL
+            t -= self.pressure * panel[:, None] * np.asarray(mesh.face_normals, float)
+        return t
+
+    def describe(self) -> dict:
+        """JSON-ready description (the ``loads`` key of results.json)."""
+        return {
+            "self_weight": bool(self.self_weight),
+            "gravity_m_s2": np.asarray(self.gravity, float).tolist(),
+            "pressure_pa": float(self.pressure),
+            "point_loads": np.asarray(self.point_loads, float).tolist(),
+        }
+
 
 def parse_loads(specs: list[str] | tuple[str, ...]) -> Loads:
     """Parse 'self-weight' | 'pressure:PA' | 'point:X,Y,Z,FX,FY,FZ' (repeatable; summed).

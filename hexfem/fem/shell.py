@@ -33,7 +33,7 @@ import scipy.sparse as sp
 from ..errors import GeometryWarning, InputError
 from .meshing import SurfaceMesh, mesh_parts, part_frames, point_load_nodes
 from .recovery import patch_recovery
-from .problem import PART_PANEL, Loads, Structure, Support
+from .problem import Loads, Structure, Support
 from .results import FemResult
 from .solve import check_rigid_modes, rigid_body_modes, solve_spd
 
@@ -354,15 +354,16 @@ class ShellOperator:
         return np.bincount(dofs.ravel(), weights=fe.ravel(), minlength=self.ndof)
 
     # ------------------------------------------------------------------ loads
-    def load_vector(self, loads: Loads) -> np.ndarray:
-        """(P * 6,) consistent nodal forces of self-weight, pressure and point loads."""
+    def load_vector(self, loads) -> np.ndarray:
+        """(P * 6,) consistent nodal forces of the loads' part tractions and point loads.
+
+        ``loads`` is a :class:`~hexfem.fem.problem.Loads`, a
+        :class:`~hexfem.fem.loading.LoadCase` or resolved
+        :class:`~hexfem.fem.loading.FaceLoads`: anything with ``face_traction(structure)``
+        ((F, 3) force per unit area of every part) and ``point_loads`` ((k, 6)).
+        """
         P = self.n_nodes
-        force = np.zeros((len(self.conn), 3))  # force per unit area of each element
-        if loads.self_weight:
-            force += (self.rho * self.t)[:, None] * np.asarray(loads.gravity, float)[None, :]
-        if loads.pressure:
-            panel = self.structure.kind[self.part] == PART_PANEL
-            force -= loads.pressure * panel[:, None] * self.R[:, 2, :]
+        force = np.asarray(loads.face_traction(self.structure), float)[self.part]  # (T, 3) per unit area
         f = np.zeros((P, 6))
         fe = self.nint[:, :, None] * force[:, None, :]  # (T, 4, 3)
         for i in range(3):
@@ -373,18 +374,12 @@ class ShellOperator:
             np.add.at(f[:, :3], idx, pts[:, 3:6])
         return f.ravel()
 
-    def applied_total(self, loads: Loads) -> np.ndarray:
+    def applied_total(self, loads) -> np.ndarray:
         """(3,) total applied force in N from the structure's geometry (not from the mesh)."""
         mesh = self.structure.mesh
-        total = np.zeros(3)
-        if loads.self_weight:
-            mass = float(np.sum(mesh.face_areas * self.structure.thickness * self.structure.density))
-            total += mass * np.asarray(loads.gravity, float)
-        if loads.pressure:
-            panel = self.structure.kind == PART_PANEL
-            total -= loads.pressure * (mesh.face_vector_areas[panel]).sum(axis=0)
+        total = (np.asarray(loads.face_traction(self.structure), float) * mesh.face_areas[:, None]).sum(axis=0)
         if len(loads.point_loads):
-            total += np.asarray(loads.point_loads, float)[:, 3:6].sum(axis=0)
+            total = total + np.asarray(loads.point_loads, float)[:, 3:6].sum(axis=0)
         return total
 
     # ------------------------------------------------------------------ stresses
@@ -554,8 +549,9 @@ def solve_shell(
     timings: dict[str, float] = {}
     if not isinstance(structure, Structure):
         raise InputError(f"structure must be a Structure, got {type(structure).__name__}")
-    if not isinstance(loads, Loads):
-        raise InputError(f"loads must be a Loads (see parse_loads), got {type(loads).__name__}")
+    if not (hasattr(loads, "face_traction") and hasattr(loads, "point_loads")):
+        raise InputError(f"loads must be a Loads (see parse_loads), a LoadCase or FaceLoads "
+                         f"(see hexfem.fem.loading), got {type(loads).__name__}")
     supports = [supports] if isinstance(supports, Support) else list(supports)
     if not supports:
         raise InputError("no supports given; a structure needs supports (e.g. 'corners:pinned')")
