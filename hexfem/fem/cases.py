@@ -3,7 +3,7 @@
 The validation problems the tests and benchmarks share, for users who want to check the FEM
 themselves: the unit square panel and a structured quad mesh of it, hard simple supports,
 a hexagon net lifted onto exactly planar faces (a discrete dome), walls hung under its edges,
-and the closed-form plate values.
+and the closed-form plate values; structured rectangles and faceted cylinders for the buckling checks.
 
 References
 ----------
@@ -40,8 +40,10 @@ __all__ = [
     "WC_SS_SHEAR",
     "hard_ss",
     "navier_mindlin_ss",
+    "faceted_cylinder",
     "planar_dome",
     "square",
+    "structured_rectangle",
     "structured_square",
     "with_edge_walls",
 ]
@@ -63,6 +65,42 @@ def structured_square(a: float, n: int) -> SurfaceMesh:
     )
     corners = np.array([idx[0, 0], idx[-1, 0], idx[-1, -1], idx[0, -1]])
     return SurfaceMesh(nodes, conn, np.zeros(len(conn), dtype=np.int64), "quad", corners, a / n)
+
+
+def structured_rectangle(a: float, b: float, nx: int, ny: int) -> tuple[PolyMesh, SurfaceMesh]:
+    """The rectangle [0, a] x [0, b] at z = 0 as one face, and nx x ny structured quads of it."""
+    x = np.linspace(0.0, a, nx + 1)
+    y = np.linspace(0.0, b, ny + 1)
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    nodes = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    idx = np.arange(X.size).reshape(nx + 1, ny + 1)
+    conn = np.column_stack(
+        [idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()]
+    )
+    corners = np.array([idx[0, 0], idx[-1, 0], idx[-1, -1], idx[0, -1]])
+    mesh = PolyMesh.from_faces(nodes[corners], [[0, 1, 2, 3]])
+    return mesh, SurfaceMesh(nodes, conn, np.zeros(len(conn), dtype=np.int64), "quad", corners, min(a / nx, b / ny))
+
+
+def faceted_cylinder(radius: float, length: float, facets: int, nz: int,
+                     angle: float = np.pi / 2) -> tuple[PolyMesh, SurfaceMesh]:
+    """A cylinder segment about the z axis of ``facets`` planar strips, each nz quads long.
+
+    The strips span the angle 0 ... ``angle`` from +x towards +y (a quarter by default: with
+    symmetry planes x = 0 and y = 0 a whole cylinder), their corners on the circle, normals
+    outwards; the structured mesh's nodes on the strip edges are shared.
+    """
+    th = np.linspace(0.0, angle, facets + 1)
+    z = np.linspace(0.0, length, nz + 1)
+    TH, Z = np.meshgrid(th, z, indexing="ij")
+    nodes = np.column_stack([radius * np.cos(TH).ravel(), radius * np.sin(TH).ravel(), Z.ravel()])
+    idx = np.arange(TH.size).reshape(facets + 1, nz + 1)
+    conn = np.column_stack([idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()])
+    part = np.repeat(np.arange(facets), nz)
+    vid = np.r_[idx[:, 0], idx[:, -1]]
+    faces = [[j, facets + 1 + j, facets + 2 + j, j + 1] for j in range(facets)]
+    mesh = PolyMesh.from_faces(nodes[vid], faces)
+    return mesh, SurfaceMesh(nodes, conn, part, "quad", vid, length / nz)
 
 
 def hard_ss(mesh, a: float = 1.0) -> list:

@@ -15,15 +15,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from .checks import design_fields
 from .combinations import LoadSet
 from .meshing import SurfaceMesh
 from .problem import Structure, Support
 from .results import FemResult
 from .solve import BACKWARD_LIMIT, LinearSolve, available_solvers, check_rigid_modes
 
-__all__ = ["Factor", "factorize", "LoadSetResult", "solve_load_set", "surface_of"]
+__all__ = ["Factor", "factorize", "LoadSetResult", "solve_load_set", "surface_of", "SPLU_MANY_SOLVES"]
 
 log = logging.getLogger("hexfem")
+
+#: Below this many free DOFs, 'auto' takes SuperLU when a buckling analysis will call the
+#: factorisation a few hundred times: measured here at 15k DOFs, a SuperLU solve took 7-13 ms
+#: against 58-78 ms for pypardiso (which checks the matrix on every call), its factorisation
+#: 0.4-0.7 s against 1.0-1.3 s; above it PARDISO's factorisation wins (FEM-NOTES: 46.5 s
+#: against 6.9 s at 150k DOFs).
+SPLU_MANY_SOLVES = 50_000
 
 
 class Factor:
@@ -186,7 +194,8 @@ def solve_load_set(
     surface : SurfaceMesh
         The quad mesh (e.g. :func:`surface_of` the chosen mesh of an accuracy sequence).
     solver : {'auto', 'pardiso', 'splu'}
-        A direct solver (its factorisation is kept for every case and the buckling steps).
+        A direct solver (its factorisation is kept for every case and the buckling steps);
+        'auto': pardiso, or SuperLU below :data:`SPLU_MANY_SOLVES` DOFs with buckling.
     buckling_modes : int
         Smallest positive buckling load factors to find per ULS combination (0: none).
     buckling_combinations : sequence of str, optional
@@ -219,6 +228,8 @@ def solve_load_set(
     timings["assemble"] = time.perf_counter() - t0
     free = ~fixed.ravel()
     Kff = op.K[free][:, free].tocsr()
+    if solver == "auto" and buckling_modes and Kff.shape[0] < SPLU_MANY_SOLVES and "splu" in available_solvers():
+        solver = "splu"
     factor = factorize(Kff, solver=solver)
     timings["factorize"] = factor.time_s
     try:
@@ -282,6 +293,9 @@ def solve_load_set(
                                {"assemble": timings["assemble"], "solve": timings["solve"]}, time.perf_counter())
         for key in ("stress_top_pa", "stress_bottom_pa", "principal_top_pa", "principal_bottom_pa"):
             res.point_data.pop(key, None)  # kept lean: one result per combination
+        if comb.limit_state == "uls":  # the design check's fields (EN 1995 panel checks), k_mod of the
+            # shortest load duration
+            res.point_data.update(design_fields(op, st, duration=load_set.duration(comb)))
         res.solver.update(info)
         results[comb.name] = res
     timings["post"] = time.perf_counter() - t0

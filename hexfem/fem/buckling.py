@@ -1,0 +1,212 @@
+"""Linear buckling of the flat-shell model: geometric stiffness and the smallest load factors.
+
+The pre-buckling state is the linear solution u of a load combination; its membrane forces
+N = (N_xx, N_yy, N_xy) (N/m, at the 2 x 2 Gauss points of every element, in the element's
+plane) give the geometric stiffness
+
+    K_G = sum_e int_e  sum_{c = x, y, z} grad(u_c)^T [[N_xx, N_xy], [N_xy, N_yy]] grad(u_c) dA,
+
+the membrane-prestress term of all three displacement components, gradients taken in the
+element plane (the standard flat-shell form: the w term is the plate's Kirchhoff/Mindlin
+buckling operator, the in-plane terms matter where folded parts rotate). It is the same
+scalar matrix for the three components, so it is invariant under the rotation to global axes.
+Rotations carry no geometric stiffness. The load factors lambda solve
+
+    (K + lambda K_G) phi = 0,
+
+compression (N < 0) giving lambda > 0. They are found as the largest eigenvalues mu = 1/lambda
+of K^-1 (-K_G) phi = mu phi, a shift-invert at sigma = 0 in scipy's generalised symmetric
+Lanczos (``eigsh(-K_G, M=K, Minv=K^-1, which='LA')``): K is positive definite, K_G indefinite,
+and every Lanczos step is one solve with the factorisation of K that the static solve already
+made. ARPACK is asked for the 2k values of largest |mu| (the load factors of smallest
+magnitude, either sign: they converge fast, away from the cluster mu ~ 0 of the rotations);
+the positive ones are kept (negative lambda: buckling under the reversed load), and every
+load factor not computed has |lambda| at least the largest computed (a lower bound when none
+is positive). Each pair is checked by its residual |K phi + lambda K_G phi| / |K phi|.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import ConvergenceError, InputError
+
+__all__ = ["BucklingResult", "geometric_stiffness", "linear_buckling", "RESIDUAL_LIMIT"]
+
+log = logging.getLogger("hexfem")
+
+#: Largest accepted relative residual |K phi + lambda K_G phi| / |K phi| of a buckling pair.
+RESIDUAL_LIMIT = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class BucklingResult:
+    """The smallest positive buckling load factors of one load combination.
+
+    Attributes
+    ----------
+    name : str
+        The combination.
+    load_factors : (k,)
+        Positive load factors, ascending: the combination times lambda_1 buckles.
+    modes : (k, P, 3)
+        Mode shapes (nodal translations), each scaled to a largest translation of 1.
+    residuals : (k,)
+        |K phi + lambda K_G phi| / |K phi| of every pair.
+    converged : bool
+    iterations : int
+        Solves with the factorisation (Lanczos steps).
+    time_s : float
+    asked : int
+        Modes asked for (fewer are returned when fewer load factors are positive).
+    """
+
+    name: str
+    load_factors: np.ndarray
+    modes: np.ndarray
+    residuals: np.ndarray
+    converged: bool
+    iterations: int
+    time_s: float
+    asked: int = 0
+    info: dict = field(default_factory=dict)
+
+    @property
+    def governing(self) -> float:
+        """lambda_1; without a positive load factor among those computed, the bound every
+        load factor not computed exceeds (``info['lower_bound']``), inf when nothing is in
+        compression."""
+        if len(self.load_factors):
+            return float(self.load_factors[0])
+        return float(self.info.get("lower_bound", float("inf")))
+
+    def to_dict(self) -> dict:
+        return {
+            "combination": self.name,
+            "load_factors": [float(v) for v in self.load_factors],
+            "residuals": [float(v) for v in self.residuals],
+            "converged": bool(self.converged),
+            "iterations": int(self.iterations),
+            "modes_asked": int(self.asked),
+            "time_s": float(self.time_s),
+            "method": "eigsh (ARPACK Lanczos), generalised mode, shift-invert at 0 with the factorisation of K",
+        } | dict(self.info)
+
+
+def _element_geometric(op, membrane: np.ndarray) -> np.ndarray:
+    """(T, 4, 4) scalar geometric stiffness of every element from Gauss-point membrane forces."""
+    from .shell import _GP, _jacobian, _shape
+
+    T = len(op.conn)
+    G = np.zeros((T, 4, 4))
+    for g, (xi, eta) in enumerate(_GP):
+        _, dnat = _shape(xi, eta)
+        _, det, inv = _jacobian(op.xl, dnat)
+        dxy = inv @ dnat  # (T, 2, 4)
+        n = membrane[:, g]
+        Nm = np.stack([np.stack([n[:, 0], n[:, 2]], -1), np.stack([n[:, 2], n[:, 1]], -1)], 1)  # (T, 2, 2)
+        G += np.swapaxes(dxy, 1, 2) @ (Nm @ dxy) * det[:, None, None]
+    return G
+
+
+def geometric_stiffness(op, u: np.ndarray) -> sp.csr_matrix:
+    """(6P, 6P) geometric stiffness K_G of the shell model ``op`` in the state ``u`` (see the module notes)."""
+    membrane = op.surface_stresses(np.asarray(u, dtype=float))["membrane"]  # (T, 4, 3) N/m
+    G = _element_geometric(op, membrane)
+    conn = np.asarray(op.conn)
+    T = len(conn)
+    a = np.repeat(conn, 4, axis=1).reshape(T, 4, 4)
+    b = np.tile(conn, (1, 4)).reshape(T, 4, 4)
+    rows = np.concatenate([(6 * a + c).ravel() for c in range(3)])
+    cols = np.concatenate([(6 * b + c).ravel() for c in range(3)])
+    vals = np.tile(G.ravel(), 3)
+    n = op.ndof
+    return sp.coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
+
+
+def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, name: str = "",
+                    tol: float = 1e-8, maxiter: int | None = None) -> BucklingResult:
+    """The ``k`` smallest positive buckling load factors of the state ``u``.
+
+    Parameters
+    ----------
+    op : ShellOperator
+        The assembled model (its K is the one ``factor`` factorised on ``free``).
+    u : (6P,)
+        Pre-buckling displacement (the linear solution of the combination).
+    free : (6P,) bool
+        Free degrees of freedom.
+    factor : hexfem.fem.multiload.Factor
+        The factorisation of K[free][:, free].
+    k : int
+        Load factors wanted.
+    tol, maxiter
+        ARPACK's relative accuracy of the eigenvalues and its iteration limit.
+
+    Raises
+    ------
+    ConvergenceError
+        When ARPACK does not converge, or a pair's residual exceeds :data:`RESIDUAL_LIMIT`.
+    """
+    from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigsh
+
+    if isinstance(k, bool) or int(k) != k or k < 1:
+        raise InputError(f"buckling modes k={k!r} must be a whole number >= 1")
+    k = int(k)
+    t0 = time.perf_counter()
+    KG = geometric_stiffness(op, u)[free][:, free].tocsr()
+    K = op.K[free][:, free].tocsr()
+    n = K.shape[0]
+    if k >= n - 1:
+        raise InputError(f"buckling modes k={k} must be below the free degrees of freedom ({n})")
+    gnorm = float(abs(KG).sum(axis=1).max()) if KG.nnz else 0.0
+    if gnorm == 0.0:
+        return BucklingResult(name, np.zeros(0), np.zeros((0, op.n_nodes, 3)), np.zeros(0), True, 0, 0.0, k,
+                              {"note": "no membrane force: nothing can buckle"})
+    start = factor.solves
+    Minv = LinearOperator((n, n), matvec=factor.solve, dtype=float)
+    A = -KG
+    # largest |mu|: the load factors of smallest magnitude, of either sign (well separated from
+    # the cluster mu ~ 0 of the rotations); twice as many as wanted, the positive ones kept
+    m = min(2 * k, n - 2)
+    ncv = min(n, max(2 * m + 1, 20))
+    rng = np.random.default_rng(0)
+    try:
+        mu, phi = eigsh(A, k=m, M=K, Minv=Minv, which="LM", tol=tol, ncv=ncv,
+                        maxiter=maxiter or max(1000, n), v0=rng.standard_normal(n))
+    except ArpackNoConvergence as exc:
+        raise ConvergenceError(
+            f"buckling of {name!r}: ARPACK did not converge ({len(exc.eigenvalues)} of {m} load factors "
+            f"after {factor.solves - start} solves); ask for fewer modes") from None
+    iterations = factor.solves - start
+    lam_all = 1.0 / mu
+    negative = np.sort(lam_all[lam_all < 0])[::-1]  # nearest zero first
+    bound = float(np.max(np.abs(lam_all)))  # every load factor not found is at least this large
+    keep = np.flatnonzero(mu > 0)
+    keep = keep[np.argsort(-mu[keep])][:k]
+    mu, phi = mu[keep], phi[:, keep]
+    lam = 1.0 / mu
+    Kphi = K @ phi
+    res = np.linalg.norm(Kphi + (KG @ phi) * lam[None, :], axis=0) / np.maximum(np.linalg.norm(Kphi, axis=0), 1e-300)
+    elapsed = time.perf_counter() - t0
+    if np.any(res > RESIDUAL_LIMIT) or not np.all(np.isfinite(lam)):
+        raise ConvergenceError(
+            f"buckling of {name!r}: a load factor's residual |K phi + lambda K_G phi| / |K phi| is "
+            f"{float(res.max()):.3g} (limit {RESIDUAL_LIMIT:g})")
+    full = np.zeros((op.ndof, len(lam)))
+    full[free] = phi
+    modes = full.reshape(op.n_nodes, 6, -1)[:, :3].transpose(2, 0, 1)
+    mag = np.linalg.norm(modes, axis=2).max(axis=1)
+    modes = modes / np.maximum(mag, 1e-300)[:, None, None]
+    log.info("buckling %s: load factors %s (%d solves, %.2f s)", name,
+             ", ".join(f"{v:.4g}" for v in lam), iterations, elapsed)
+    return BucklingResult(name, lam, modes, res, True, iterations, elapsed, k, {
+        "positive_found": int(len(lam)), "free_dofs": int(n), "computed": int(m),
+        "negative_load_factors": [float(v) for v in negative],
+        "lower_bound": bound,
+    })

@@ -1,0 +1,111 @@
+"""Linear buckling of the shell against closed forms: Euler strip, SS plate (k = 4), cylinder.
+
+References: [TG] S. Timoshenko, J. Gere, Theory of Elastic Stability, 2nd ed., 1961 -
+sec. 2.1 (the clamped-free column, P = pi^2 E I / (4 L^2)), sec. 9.2 (the simply supported
+plate under uniform compression, sigma = k pi^2 D / (b^2 t), k = (m b/a + a/(m b))^2, 4 for
+the square), sec. 11.4 (the cylinder in axial compression, sigma_cl = E t / (R sqrt(3 (1 - nu^2))),
+the value EN 1993-1-6 Annex D.1.2.1 takes for medium-length cylinders, C_x = 1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hexfem.fem import Structure, parse_support
+from hexfem.fem.cases import faceted_cylinder, square, structured_rectangle, structured_square
+from hexfem.fem.combinations import Combination, LoadSet
+from hexfem.fem.loading import load_case
+from hexfem.fem.multiload import solve_load_set
+from hexfem.materials import Material
+
+
+def _edge_load(points, weights, force):
+    """Point-load specs: ``force`` (3,) shared over ``points`` with consistent weights."""
+    return ["point:" + ",".join(repr(float(v)) for v in (*p, *(w * np.asarray(force))))
+            for p, w in zip(points, weights)]
+
+
+def _one(specs, name="c"):
+    return LoadSet((load_case("p", specs),), (Combination(name, "uls", (("p", 1.0),)),))
+
+
+def _trapezoid(n):
+    w = np.full(n + 1, 1.0 / n)
+    w[[0, -1]] *= 0.5
+    return w
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_euler_column_as_a_clamped_free_plate_strip(sign):
+    # nu = 0: the strip is a beam of E I = E b t^3 / 12 (no anticlastic stiffening);
+    # shear flexibility lowers P by P / (kappa G A) ~ 5e-5 here, well inside the tolerance
+    E, t, L, b = 10e9, 0.01, 1.0, 0.1
+    mesh, surf = structured_rectangle(L, b, 40, 4)
+    st = Structure.panels(mesh, thickness=t, material=Material("nu0", E, 0.0, 500.0, 1e7))
+    y = np.linspace(0, b, 5)
+    specs = _edge_load(np.c_[np.full(5, L), y, np.zeros(5)], _trapezoid(4), (-sign, 0.0, 0.0))  # 1 N
+    out = solve_load_set(st, [parse_support(mesh, "x=0:clamped")], _one(specs), surface=surf, buckling_modes=3)
+    bk = out.buckling["c"]
+    P_cr = np.pi**2 * E * (b * t**3 / 12) / (4 * L**2)
+    if sign < 0:  # in tension nothing buckles: the load factors are those of the reversed load
+        assert len(bk.load_factors) == 0
+        np.testing.assert_allclose(bk.info["negative_load_factors"][:3], [-P_cr, -9 * P_cr, -25 * P_cr], rtol=0.03)
+        assert bk.governing >= 25 * P_cr * 0.97  # a bound: no positive factor below the ones computed
+        return
+    assert bk.load_factors[0] == pytest.approx(P_cr, rel=0.01)
+    # the higher modes of the cantilever: (2n - 1)^2 P_cr
+    np.testing.assert_allclose(bk.load_factors[1:] / P_cr, [9.0, 25.0], rtol=0.03)
+    assert bk.converged and bk.residuals.max() < 1e-6
+    # the mode is a bending of the strip: its largest translation is the tip's, out of plane
+    mode = bk.modes[0]
+    tip = np.argmax(np.linalg.norm(mode, axis=1))
+    assert surf.nodes[tip, 0] == pytest.approx(L) and abs(mode[tip, 2]) == pytest.approx(1.0)
+
+
+def test_simply_supported_square_plate_under_edge_compression():
+    E, nu, t, a = 10e9, 0.3, 0.01, 1.0
+    mesh = square(a)
+    st = Structure.panels(mesh, thickness=t, material=Material("m", E, nu, 500.0, 1e7))
+    # w = 0 on every edge (hard support), u = 0 along x = 0 against the load, v held at two
+    # corners of y = 0 only: a uniform pre-buckling state N_x = -1 N/m, N_y = N_xy = 0
+    sup = [parse_support(mesh, s) for s in ("x=0:uz,rx,ux", f"x={a}:uz,rx", "y=0:uz,ry", f"y={a}:uz,ry",
+                                            "0:uy", "1:uy")]
+    n = 16
+    y = np.linspace(0, a, n + 1)
+    specs = _edge_load(np.c_[np.full(n + 1, a), y, np.zeros(n + 1)], _trapezoid(n) * a, (-1.0, 0.0, 0.0))
+    out = solve_load_set(st, sup, _one(specs), surface=structured_square(a, n), buckling_modes=3)
+    bk = out.buckling["c"]
+    D = E * t**3 / (12 * (1 - nu**2))
+    N_cr = 4 * np.pi**2 * D / a**2  # sigma_cr t with k = 4
+    assert bk.load_factors[0] == pytest.approx(N_cr, rel=0.02)
+    # the next modes, (m, n) = (2, 1) and (3, 1): N = pi^2 D (m^2 + n^2)^2 / (m^2 a^2) ([TG] 9.2),
+    # k = 6.25 and 100/9 (the coarse mesh resolves three half-waves less well)
+    assert bk.load_factors[1] / N_cr == pytest.approx(6.25 / 4, rel=0.03)
+    assert bk.load_factors[2] / N_cr == pytest.approx(100 / 9 / 4, rel=0.06)
+    # the pre-buckling state is the uniform one the closed form assumes
+    res = out.results["c"]
+    assert res.equilibrium_error < 1e-10
+
+
+def test_cylinder_in_axial_compression_reaches_the_classical_value():
+    # nu = 0 keeps the pre-buckling state membrane (no Poisson bulge at the held ends); the
+    # length is four half-waves of the axisymmetric mode, pi sqrt(R t) / (3 (1 - nu^2))^(1/4),
+    # so the SS-ended cylinder has the classical value as its lowest (medium length, L / sqrt(R t)
+    # = 9.5). A quarter with symmetry planes x = 0 and y = 0.
+    E, nu, t, R = 10e9, 0.0, 0.01, 1.0
+    L = 4 * np.pi * np.sqrt(R * t) / (3 * (1 - nu**2)) ** 0.25
+    facets = 48
+    mesh, surf = faceted_cylinder(R, L, facets, 32)
+    st = Structure.panels(mesh, thickness=t, material=Material("nu0", E, nu, 500.0, 1e7))
+    top = np.flatnonzero(np.isclose(surf.nodes[:, 2], L))
+    top = top[np.argsort(np.arctan2(surf.nodes[top, 1], surf.nodes[top, 0]))]
+    chord = 2 * R * np.sin(np.pi / 4 / facets)
+    sigma0 = 1e6  # Pa in the facets: node forces sigma0 t x (its share of the chords)
+    specs = _edge_load(surf.nodes[top], _trapezoid(facets) * facets * chord * t * sigma0, (0.0, 0.0, -1.0))
+    sup = [parse_support(mesh, s) for s in ("x=0:ux,ry,rz", "y=0:uy,rx,rz", "z=0:ux,uy,uz", f"z={float(L)!r}:ux,uy")]
+    out = solve_load_set(st, sup, _one(specs), surface=surf, buckling_modes=2)
+    bk = out.buckling["c"]
+    sigma_cl = E * t / (R * np.sqrt(3 * (1 - nu**2)))
+    assert bk.load_factors[0] * sigma0 == pytest.approx(sigma_cl, rel=0.02)
+    assert bk.load_factors[0] * sigma0 >= sigma_cl * 0.999  # discretisation errors stiffen it
