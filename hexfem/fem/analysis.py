@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..validation import positive
 from .problem import Loads, Structure, Support
+from .design import BUCKLING_LIMIT
 from .reactions import group_reactions, support_distance, support_groups
 from .results import FemResult
 
@@ -36,17 +37,20 @@ class Analysis:
     targeted : TargetedAnalysis or None
         The mesh sequence behind an accuracy-targeted analysis (its size field, for a mesh
         beyond it), None for one analysis at a given mesh size.
+    load_set : LoadSetResult or None
+        Every combination solved on the analysed mesh (with ``load_set`` or buckling).
     """
 
     result: FemResult
     summary: dict = field(default_factory=dict)
     targeted: object = None
+    load_set: object = None
 
     @property
     def ok(self) -> bool:
-        """Deflection within the span limit, utilisation <= 1 and equilibrium met."""
+        """Deflection within the span limit, utilisation <= 1, buckling (when analysed) and equilibrium met."""
         s = self.summary
-        return bool(s["deflection_ok"] and s["stress_ok"] and s["equilibrium_ok"])
+        return bool(s["deflection_ok"] and s["stress_ok"] and s["equilibrium_ok"] and s.get("buckling_ok", True))
 
 
 def _run_model(model, structure, supports, loads, *, mesh_size, order, solver, layers=1):
@@ -64,7 +68,7 @@ def _run_model(model, structure, supports, loads, *, mesh_size, order, solver, l
 def analyze(
     structure: Structure,
     supports,
-    loads: Loads,
+    loads: Loads | None,
     *,
     model: str = "shell",
     mesh_size: float | None = None,
@@ -79,6 +83,10 @@ def analyze(
     max_dofs: int = 400_000,
     singular_radius: float | None = None,
     layers: int = 1,
+    load_set=None,
+    buckling_modes: int = 0,
+    buckling_combinations=None,
+    buckling_limit: float = BUCKLING_LIMIT,
 ) -> Analysis:
     """Linear static check of a structure of planar parts.
 
@@ -86,7 +94,9 @@ def analyze(
     ----------
     structure : Structure
     supports : sequence of Support
-    loads : Loads
+    loads : Loads, LoadCase or FaceLoads, or None
+        The load the mesh is made for (the accuracy sequence's load). None with ``load_set``:
+        its ULS combination of the largest resultant (:func:`hexfem.fem.design.driver_combination`).
     model : {'shell', 'solid', 'auto'}
         'shell': flat MITC4 shells in 6-DOF nodes (hexfem.fem.shell); 'solid': quadratic
         tetrahedra through the thickness (hexfem.fem.solid); 'auto' (with ``tol``): chosen
@@ -116,7 +126,22 @@ def analyze(
     stress_tol : float, optional
         With ``tol``: a separate target for the largest von Mises stress (default ``tol``).
     refine, max_dofs, singular_radius
-        Passed to :func:`hexfem.fem.accuracy.targeted_analysis` (with ``tol`` only).
+        Passed to :func:`hexfem.fem.accuracy.targeted_analysis` (with ``tol`` only);
+        ``singular_radius`` is also the radius of the discs the stress check leaves out
+        (default three thicknesses).
+    load_set : LoadSet, optional
+        Load cases and combinations (:mod:`hexfem.fem.combinations`), all solved on the analysed
+        mesh with one factorisation (:func:`hexfem.fem.design.check_load_set`): the deflection is
+        checked under the SLS combinations, stresses and buckling under the ULS ones; the
+        summary gets 'load_set', 'combinations', 'deflection', 'stress_check' (and 'buckling').
+    buckling_modes : int
+        Linear buckling load factors per ULS combination (0: none; without ``load_set`` the
+        analysed loads are the one combination).
+    buckling_combinations : sequence of str, optional
+        The ULS combinations whose buckling is analysed (default: screened, see
+        :mod:`hexfem.fem.design`).
+    buckling_limit : float
+        Smallest accepted buckling load factor (default :data:`hexfem.fem.design.BUCKLING_LIMIT`).
 
     Returns
     -------
@@ -137,6 +162,16 @@ def analyze(
         raise InputError(f"probe points must be finite x,y,z in m, got {probes.tolist()}")
     if not supports:
         raise InputError("no supports given; a structure needs supports (e.g. 'corners:pinned')")
+    if isinstance(buckling_modes, bool) or not isinstance(buckling_modes, (int, np.integer)) or buckling_modes < 0:
+        raise InputError(f"buckling_modes={buckling_modes!r} must be a whole number >= 0")
+    buckling_limit = _positive("buckling_limit", buckling_limit)
+    if loads is None:
+        if load_set is None:
+            raise InputError("no loads given; give loads or a load_set")
+        from .design import driver_combination
+
+        driver = driver_combination(load_set, structure)
+        loads = load_set.resolve(driver, structure)
     targeted = None
     if tol is None:
         res = _run_model(model, structure, supports, loads, mesh_size=mesh_size, order=order, solver=solver,
@@ -171,6 +206,12 @@ def analyze(
             })
     summary = res.summary()
     summary["reactions"] = result_reactions(res, supports, structure.mesh)
+    design, multi = _design(structure, supports, loads, res, targeted, load_set=load_set,
+                            buckling_modes=buckling_modes, buckling_combinations=buckling_combinations,
+                            buckling_limit=buckling_limit, singular_radius=singular_radius, limit=limit,
+                            solver=solver)
+    if design.pop("fields", None):
+        res = design.pop("result")
     eq = summary["equilibrium_error"]
     timings = dict(summary["time_s"])
     timings["total"] = time.perf_counter() - t_start
@@ -185,7 +226,6 @@ def analyze(
         "deflection_limit_m": limit,
         "deflection_utilisation": defl / limit if limit > 0 else float("inf"),
         "deflection_ok": bool(defl <= limit),
-        "stress_ok": bool(res.utilisation_max <= 1.0),
         "equilibrium_ok": bool(eq <= EQUILIBRIUM_LIMIT),
         "equilibrium_limit": EQUILIBRIUM_LIMIT,
         "mesh_size_m": float(mesh_size),
@@ -203,6 +243,12 @@ def analyze(
         "loads": loads.describe(),
         "supports": [{"label": s.label, "fixed": [bool(v) for v in s.fixed]} for s in supports],
     })
+    summary.update(design)
+    if "deflection" in design:  # the serviceability combinations govern the deflection check
+        d = design["deflection"]
+        summary.update({"max_deflection_m": d["max_deflection_m"], "deflection_combination": d["combination"],
+                        "deflection_utilisation": d["max_deflection_m"] / limit if limit > 0 else float("inf"),
+                        "deflection_ok": d["ok"]})
     if targeted is not None:
         summary.update(targeted.summary())
         summary["pilot"] = dict(targeted.pilot)
@@ -211,10 +257,62 @@ def analyze(
         log.warning("equilibrium error %.3g exceeds %.0e", eq, EQUILIBRIUM_LIMIT)
     log.info(
         "%s: max deflection %.4g m (limit span/%g = %.4g m), max von Mises %.4g MPa, "
-        "utilisation %.3f, equilibrium error %.2g",
-        res.model, defl, ratio, limit, res.von_mises_max / 1e6, res.utilisation_max, eq,
+        "utilisation %.3f outside the singular discs (peak %.3f inside), equilibrium error %.2g",
+        res.model, summary["max_deflection_m"], ratio, limit, res.von_mises_max / 1e6, summary["max_utilisation"],
+        summary["peak_utilisation_singular"], eq,
     )
-    return Analysis(result=res, summary=summary, targeted=targeted)
+    return Analysis(result=res, summary=summary, targeted=targeted, load_set=multi)
+
+
+def _design(structure, supports, loads, res, targeted, *, load_set, buckling_modes, buckling_combinations,
+            buckling_limit, singular_radius, limit, solver) -> tuple[dict, object]:
+    """The design checks: of a load set (with its combinations), or of the one analysed load."""
+    import dataclasses
+
+    from .accuracy.singular import singular_set
+    from .checks import design_check
+    from .design import check_load_set, design_fields_of, single_load_set
+
+    if targeted is not None:
+        singular = targeted.singular
+    else:
+        singular = singular_set(structure, supports, loads, radius=singular_radius)
+    out: dict = {}
+    multi = None
+    if load_set is not None or buckling_modes:
+        ls = load_set if load_set is not None else single_load_set(loads)
+        summary, fields, multi = check_load_set(
+            structure, supports, ls, res, singular=singular, span_limit=limit, buckling_modes=buckling_modes,
+            buckling_combinations=buckling_combinations, buckling_limit=buckling_limit, solver=solver)
+        out.update(summary)
+        if load_set is None:  # the analysed loads are not a serviceability combination of their own
+            out.pop("deflection")
+        res = dataclasses.replace(res, point_data=res.point_data | fields)
+        out["fields"], out["result"] = True, res
+        check = summary["stress_check"]
+        out["buckling_ok"] = summary["buckling"]["ok"] if "buckling" in summary else True
+    else:
+        if res.model.startswith("shell"):
+            res.point_data.update(design_fields_of(structure, res, loads))
+        c = design_check(res, singular) if "utilisation_bending" in res.point_data else _von_mises_check(res, singular)
+        check = {"combination": None, **c, "ok": bool(c["utilisation"] <= 1.0)}
+        out["stress_check"] = check
+    out["peak_utilisation_singular"] = float(check.get("singular_peak", res.utilisation_max))
+    out["max_utilisation"] = float(check["utilisation"])
+    out["stress_ok"] = bool(check["utilisation"] <= 1.0)
+    return out, multi
+
+
+def _von_mises_check(res, singular) -> dict:
+    """Von Mises utilisation outside the singular discs (models without panel fields: solids)."""
+    from .accuracy.measures import max_outside
+
+    u = np.asarray(res.point_data["utilisation"], float)
+    val, at, _ = max_outside(res, singular, u)
+    peak = int(np.argmax(u))
+    return {"utilisation": float(val), "at_m": np.asarray(at).tolist(), "components": {}, "stresses_pa": {},
+            "singular_peak": float(u[peak]), "singular_peak_at_m": np.asarray(res.points[peak]).tolist(),
+            "excluded_radius_m": float(singular.radius), "excluded_points": int(len(singular.points))}
 
 
 def result_reactions(res: FemResult, supports, mesh=None) -> list:

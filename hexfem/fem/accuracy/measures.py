@@ -9,8 +9,8 @@ from ..problem import Structure
 from ..results import FemResult
 from .singular import SingularSet
 
-__all__ = ["QUANTITIES", "RIM_HOT", "RIM_RESOLVED", "quantities", "rim_resolved", "representative_size",
-           "condition_estimate"]
+__all__ = ["QUANTITIES", "RIM_HOT", "RIM_RESOLVED", "quantities", "max_outside", "rim_resolved",
+           "representative_size", "condition_estimate"]
 
 #: The quantities that matter, with the unit suffix of their JSON keys.
 QUANTITIES = {"max_displacement": "m", "max_von_mises": "pa"}
@@ -36,9 +36,32 @@ def quantities(result: FemResult, singular: SingularSet) -> dict:
         ``RIM_HOT`` of the largest, 0 if none: the rims are resolved when it is at most
         ``RIM_RESOLVED`` times the radius).
     """
-    from ..adapt import _corner_cells, stress_indicator, von_mises_nodal
+    from ..adapt import von_mises_nodal
 
     vm = von_mises_nodal(result)
+    best, at, rim_h = max_outside(result, singular, vm, rim=True)
+    return {
+        "max_displacement": result.max_displacement,
+        "max_von_mises": best,
+        "max_von_mises_all": float(vm.max()),
+        "max_von_mises_at": np.asarray(at).tolist(),
+        "rim_h": rim_h,
+    }
+
+
+def max_outside(result: FemResult, singular: SingularSet, values: np.ndarray, *, rim: bool = False):
+    """Largest nodal value outside the excluded discs, and on their rims.
+
+    ``values`` (P,) is a nodal field of ``result`` (a stress, a utilisation). Nodes farther
+    than the radius from every singular point count, and where element edges cross a disc's
+    rim the field is interpolated linearly to the rim, so that the value does not hang on how
+    near a node happens to be. Returns ``(value, where (3,), rim_h)``: ``rim_h`` (with
+    ``rim``) is the largest size of the elements crossing a rim whose value is within
+    ``RIM_HOT`` of the largest (0 without ``rim`` or singular points).
+    """
+    from ..adapt import _corner_cells, stress_indicator
+
+    vm = np.asarray(values, dtype=float)
     pts = np.asarray(result.points)
     R = singular.radius
     d = singular.distance(pts)
@@ -69,19 +92,14 @@ def quantities(result: FemResult, singular: SingularSet) -> dict:
             if v[j] > best:
                 best = float(v[j])
                 at = pts[e[j, 0]] + w[j] * (pts[e[j, 1]] - pts[e[j, 0]])
-        # the rims that matter: crossed by elements whose stress reaches within RIM_HOT of the
-        # largest (rims in low-stress regions, e.g. a clamped plate's corners, need no resolving)
-        dc = d[c]
-        crossing = (dc.min(axis=1) < R) & (dc.max(axis=1) >= R) & (vm[c].max(axis=1) >= (1.0 - RIM_HOT) * best)
-        if np.any(crossing):
-            rim_h = float(stress_indicator(result)[2][crossing].max())
-    return {
-        "max_displacement": result.max_displacement,
-        "max_von_mises": best,
-        "max_von_mises_all": float(vm.max()),
-        "max_von_mises_at": np.asarray(at).tolist(),
-        "rim_h": rim_h,
-    }
+        if rim:
+            # the rims that matter: crossed by elements whose stress reaches within RIM_HOT of the
+            # largest (rims in low-stress regions, e.g. a clamped plate's corners, need no resolving)
+            dc = d[c]
+            crossing = (dc.min(axis=1) < R) & (dc.max(axis=1) >= R) & (vm[c].max(axis=1) >= (1.0 - RIM_HOT) * best)
+            if np.any(crossing):
+                rim_h = float(stress_indicator(result)[2][crossing].max())
+    return best, np.asarray(at), rim_h
 
 
 def rim_resolved(rows, singular: SingularSet) -> list:
