@@ -196,50 +196,79 @@ def _fem_section(run: Run, out: Path, view_size) -> Section:
     res, s = an.result, an.summary
     supported = np.abs(res.reactions).sum(axis=1) > 0
     figs = []
-    u = np.linalg.norm(res.displacement, axis=1)
-    plots = [("fig_fem_displacement.png", u * 1e3, "displacement [mm]", "Deformed shape", "perspective", True)]
+    pd = res.point_data
+    d_name = s.get("deflection_combination")
+    disp = pd.get(f"displacement:{d_name}", res.displacement) if d_name else res.displacement
+    d_title = f"Deformed shape, {d_name}" if d_name else "Deformed shape"
+    plots = [("fig_fem_displacement.png", np.linalg.norm(disp, axis=1) * 1e3, "displacement [mm]", d_title,
+              "perspective", disp, None)]
     for key, label in (("von_mises_top_pa", "top"), ("von_mises_bottom_pa", "bottom"), ("von_mises_pa", "")):
-        if key in res.point_data:
-            plots.append((f"fig_fem_{key}.png", res.point_data[key] / 1e6, "von Mises [MPa]",
-                          f"von Mises stress {label}".strip(), "perspective", False))
-    if "utilisation" in res.point_data:
-        plots.append(("fig_fem_utilisation.png", res.point_data["utilisation"], "utilisation",
-                      "Utilisation (stress / design strength)", "plan", False))
+        if key in pd:
+            plots.append((f"fig_fem_{key}.png", pd[key] / 1e6, "von Mises [MPa]",
+                          f"von Mises stress {label}, {s['analysed_load']}".strip(), "perspective", None, None))
+    chk = s["stress_check"]
+    u_name = chk.get("combination")
+    util = pd.get(f"utilisation:{u_name}", pd.get("utilisation")) if u_name else pd.get("utilisation")
+    if util is not None:
+        # coloured up to the checked value: the singular peaks (not checked) saturate
+        plots.append(("fig_fem_utilisation.png", util, "utilisation",
+                      f"Design utilisation{', ' + u_name if u_name else ''}", "plan", None,
+                      (0.0, max(float(chk["utilisation"]), 1e-12))))
     # the resultant of the applied load, drawn at the structure's centroid
     load_arrow = np.concatenate([res.points.mean(axis=0), res.applied])[None, :]
-    for name, values, label, title, kind, warp in plots:
-        render_field(res.points, res.cells, out / name, scalars=values, label=label,
-                     displacement=res.displacement if warp else None, title=title,
-                     view=View(kind, view_size), supports=res.points[supported], loads=load_arrow)
-        figs.append(Figure(name, f"{title}; black cones: supports; red arrow: resultant of the "
-                           f"applied load ({fmt(float(np.linalg.norm(res.applied)))} N)"))
+    for name, values, label, title, kind, warp, clim in plots:
+        render_field(res.points, res.cells, out / name, scalars=values, label=label, displacement=warp, title=title,
+                     view=View(kind, view_size), supports=res.points[supported], loads=load_arrow, clim=clim)
+        note = (f"; colours up to the checked utilisation {fmt(chk['utilisation'])} (outside discs of "
+                f"{fmt(chk['excluded_radius_m'] * 1e3)} mm around the singular points); the peak inside them "
+                f"({fmt(s['peak_utilisation_singular'])}) saturates" if clim else "")
+        figs.append(Figure(name, f"{title}; black cones: supports; red arrow: resultant of the analysed "
+                           f"load ({fmt(float(np.linalg.norm(res.applied)))} N){note}"))
     t = s["time_s"]
-    rows = (
+    comp = chk.get("components", {})
+    rows = [
         ("model", s["model"]),
         ("elements / DOFs", f"{fmt(s['elements'])} / {fmt(s['dofs'])}"),
         ("mesh size", f"{fmt(s['mesh_size_m'])} m"),
+        ("analysed load (the mesh is graded for it)", s["analysed_load"]),
         ("self-weight", f"{fmt(s['structure']['self_weight_n'])} N ({fmt(s['structure']['mass_kg'])} kg)"),
-        ("max displacement", f"{fmt(s['max_deflection_m'] * 1e3)} mm"),
+        ("max displacement" + (f" ({d_name})" if d_name else ""), f"{fmt(s['max_deflection_m'] * 1e3)} mm"),
         ("deflection limit", f"span {fmt(s['span_m'])} m / {fmt(s['span_limit_ratio'])} = {fmt(s['deflection_limit_m'] * 1e3)} mm"),
-        ("max von Mises", f"{fmt(s['max_von_mises_pa'] / 1e6)} MPa"),
-        ("max utilisation", fmt(s["max_utilisation"])),
+        ("design utilisation" + (f" ({u_name})" if u_name else "") + ", outside the singular discs",
+         fmt(chk["utilisation"])),
+    ]
+    rows += [(f"  of which {_COMPONENT_NAMES[k]}", fmt(v)) for k, v in comp.items()]
+    rows += [
+        ("singular peak (inside the discs; not checked, grows with refinement)", fmt(s["peak_utilisation_singular"])),
+        ("max von Mises, whole field (" + s["analysed_load"] + ")", f"{fmt(s['max_von_mises_pa'] / 1e6)} MPa"),
         ("reactions (sum)", ", ".join(fmt(v) for v in s["reaction_total_n"]) + " N"),
         ("applied load (sum)", ", ".join(fmt(v) for v in s["total_load_n"]) + " N"),
         ("equilibrium error", fmt(s["equilibrium_error"])),
         ("solver", str(s["solver"].get("name", s["solver"]))),
         ("time (mesh / assemble / solve)", " / ".join(f"{t.get(k, 0.0):.2f}" for k in ("mesh", "assemble", "solve")) + " s"),
-    )
+    ]
     vtu = "results.vtu"
     res.write_vtu(out / vtu)
-    return Section("Structural check (FEM)", rows=rows, figures=tuple(figs),
-                   text=f"Linear elastic analysis under {', '.join(s2['label'] for s2 in s['supports'])} supports "
-                   f"and self-weight; fields in {vtu} for ParaView.")
+    extra = (" Every combination's displacement and utilisation ('displacement:NAME', 'utilisation:NAME') and the "
+             "governing buckling modes ('buckling_mode_K:NAME') are fields of it." if "combinations" in s else "")
+    return Section("Structural check (FEM)", rows=tuple(rows), figures=tuple(figs),
+                   text=f"Linear elastic analysis under {', '.join(s2['label'] for s2 in s['supports'])} supports; "
+                   f"fields in {vtu} for ParaView.{extra} The stress check takes the largest design utilisation "
+                   "outside discs around the singular points (point supports, ends of supported lines, re-entrant "
+                   "corners, point loads): there the elastic stress is unbounded and its peak grows with every "
+                   "refinement, so it is shown, not checked; outside them the stress converges and the accuracy "
+                   "section estimates its error.")
 
 
-def _reaction_rows(rows: list) -> tuple:
-    return tuple((str(r["group"]), r["support"], ", ".join(fmt(c, 3) for c in r["centroid_m"]),
-                  ", ".join(fmt(f, 4) for f in r["force_n"]), fmt(r["vertical_n"]), fmt(r["horizontal_n"]),
-                  ", ".join(fmt(m, 3) for m in r["moment_nm"]) if r["clamped"] else "-")
+_COMPONENT_NAMES = {"utilisation_tension": "in-plane tension", "utilisation_compression": "in-plane compression",
+                    "utilisation_shear": "panel shear", "utilisation_bending": "bending"}
+
+
+def _reaction_rows(rows: list, combination: str | None = None) -> tuple:
+    lead = (combination,) if combination is not None else ()
+    return tuple(lead + (str(r["group"]), r["support"], ", ".join(fmt(c, 3) for c in r["centroid_m"]),
+                         ", ".join(fmt(f, 4) for f in r["force_n"]), fmt(r["vertical_n"]), fmt(r["horizontal_n"]),
+                         ", ".join(fmt(m, 3) for m in r["moment_nm"]) if r["clamped"] else "-")
                  for r in rows)
 
 
@@ -252,13 +281,144 @@ def _reactions_section(run: Run, out: Path, view_size) -> Section | None:
     s = run.outputs["fem"].summary
     if not s.get("reactions"):
         return None
-    tables = [("reactions of the analysed load on the structure", _REACTION_HEADER, _reaction_rows(s["reactions"]))]
+    combos = s.get("combinations")
+    if combos:
+        tables = []
+        for ls in ("uls", "sls"):
+            rows = sum((_reaction_rows(c["reactions"], n) for n, c in combos.items() if c["limit_state"] == ls), ())
+            if rows:
+                tables.append((f"{ls.upper()} combinations: reactions on the structure", ("combination",) + _REACTION_HEADER,
+                               rows))
+        eq = max(c["equilibrium_error"] for c in combos.values())
+        up = [(n, r["group"]) for n, c in combos.items() for r in c["reactions"] if r["vertical_n"] < 0]
+    else:
+        tables = [("reactions of the analysed load on the structure", _REACTION_HEADER, _reaction_rows(s["reactions"]))]
+        eq = s["equilibrium_error"]
+        up = []
     text = ("The supported nodes are grouped into feet (nodes held by one support and connected along the "
             "mesh or the net's edges); each foot's reaction is the sum of its nodal reactions, with the "
             "moment about the foot's centre (where the support fixes rotations). Forces act on the structure: "
-            "the anchorage resists the opposite; the horizontal thrust is |(Fx, Fy)|. Their sum balances the "
-            f"applied load (equilibrium error {fmt(s['equilibrium_error'])}).")
+            "the anchorage resists the opposite; the horizontal thrust is |(Fx, Fy)|. They balance the "
+            f"applied load of every combination (largest equilibrium error {fmt(eq)}).")
+    if up:
+        text += (" Uplift (a foot pulled up, negative vertical reaction) under " +
+                 ", ".join(sorted({n for n, _ in up})) + ": the anchorage must resist tension.")
     return Section("Reactions", text=text, tables=tuple(tables))
+
+
+def _assumptions_section(run: Run, out: Path, view_size) -> Section:
+    """What the model is, what it leaves out, and the material values with their source."""
+    an = run.outputs["fem"]
+    s = an.summary
+    st = s["structure"]
+    mats = st["materials"]
+    walls = "panels only (walls and joints are not part of the analysed structure)"
+    text = (
+        "Modelled: every panel as a flat plate of its thickness (" + s["model"] + "), " + walls + "; panels "
+        "joined rigidly along their shared edges (the printed joints and bolts are taken as stiff enough to "
+        "transmit moments and forces); linear elastic, isotropic material (plywood's orthotropy is not "
+        "modelled: its mean stiffness), small deflections; supports as given ("
+        + ", ".join(x["label"] for x in s["supports"]) + "). "
+        "Not modelled: joint flexibility and slip, bolt holes (see the joint check), the grain directions "
+        "(strengths: the lower of the two directions, principal stresses regardless of direction), creep "
+        "(k_def: the deflection is instantaneous), geometric nonlinearity and imperfections (buckling is a "
+        "linear bifurcation analysis, checked with a margin), dynamic effects. Stresses at singular points "
+        "(supports' ends, re-entrant corners, point loads) are shown, not checked.")
+    rows = []
+    for m in mats:
+        rows.append((m["name"], fmt(m["E_pa"] / 1e9) + " GPa", fmt(m["nu"]), fmt(m["density_kg_m3"]) + " kg/m³",
+                     m["description"]))
+    tables = [("materials (mean stiffness, density)", ("material", "E", "nu", "density", "basis"), tuple(rows))]
+    prow = []
+    for m in mats:
+        p = m.get("panel")
+        if not p:
+            prow.append((m["name"], "von Mises against " + fmt(m["strength_pa"] / 1e6) + " MPa", "-", "-", "-", "-", "-"))
+            continue
+        from hexfem.materials import K_MOD_PLYWOOD
+
+        kmods = K_MOD_PLYWOOD[p["service_class"]]
+        prow.append((m["name"], p["product"], " / ".join(fmt(p[f"f_{c}_k_pa"] / 1e6) for c in "mtcv") + " MPa",
+                     fmt(p["gamma_m"]), str(p["service_class"]),
+                     ", ".join(f"{k} {fmt(v)}" for k, v in kmods.items()), p["source"]))
+    tables.append(("design strengths f_d = k_mod f_k / gamma_M (EN 1995-1-1)",
+                   ("material", "product", "f_m,k / f_t,k / f_c,k / f_v,k", "gamma_M", "service class", "k_mod by load duration",
+                    "source"), tuple(prow)))
+    return Section("Assumptions", text=text, tables=tuple(tables))
+
+
+def _loads_section(run: Run, out: Path, view_size) -> Section | None:
+    s = run.outputs["fem"].summary
+    if "load_set" not in s:
+        return None
+    multi = run.outputs["fem"].load_set
+    cases = s["load_set"]["cases"]
+    crow = tuple((c["name"], c["action"], c["duration"], "; ".join(c["loads"]),
+                  ", ".join(fmt(v) for v in multi.case_totals[c["name"]]))
+                 for c in cases)
+    combos = s["combinations"]
+    rows = tuple((n, c["limit_state"].upper(), c["formula"], c["rule"], c["duration"],
+                  fmt(c["k_mod"]) if c["k_mod"] is not None else "-",
+                  ", ".join(fmt(v) for v in c["total_load_n"]), fmt(c["max_displacement_m"] * 1e3),
+                  fmt(c["check"]["utilisation"]) if "check" in c else "-",
+                  fmt(c["buckling_load_factors"][0]) if c.get("buckling_load_factors") else "-")
+                 for n, c in combos.items())
+    sol = s["load_set_solver"]
+    text = ("Every load case is one right-hand side of one factorisation of the stiffness of the analysed mesh "
+            f"({sol['factorizations']} factorisation, {sol['rhs']} cases, backward error {fmt(sol['backward_error'])}); "
+            "a combination is the factored sum of its cases (linear analysis), so it costs no further solve. "
+            "Deflections are checked under the SLS combinations, stresses and buckling under the ULS ones; k_mod "
+            "follows the shortest load duration in a combination (EN 1995-1-1 3.1.3). Wind acts as a net "
+            "pressure per panel from a simplified coefficient map (windward +0.8 q_p·cos, elsewhere -0.5 q_p; "
+            "hexfem.fem.loading), snow on plan with mu1 by the panel slope (EN 1991-1-3 Table 5.2).")
+    return Section("Load cases and combinations", text=text, tables=(
+        ("load cases", ("case", "action", "load duration", "loads", "resultant Fx, Fy, Fz [N]"), crow),
+        ("combinations", ("combination", "limit state", "factors", "rule", "duration", "k_mod", "total load [N]",
+                          "max displacement [mm]", "utilisation (ULS)", "buckling lambda1"), rows)))
+
+
+def _buckling_section(run: Run, out: Path, view_size) -> Section | None:
+    an = run.outputs["fem"]
+    s = an.summary
+    b = s.get("buckling")
+    if not b:
+        return None
+    res = an.result
+    figs = []
+    gov = b["combination"]
+    for k, lam in enumerate(b["load_factors"]):
+        key = f"buckling_mode_{k + 1}:{gov}"
+        if key not in res.point_data:
+            continue
+        mode = res.point_data[key]
+        name = f"fig_buckling_mode_{k + 1}.png"
+        render_field(res.points, res.cells, out / name, scalars=np.linalg.norm(mode, axis=1), label="mode shape (scaled)",
+                     displacement=mode, title=f"Buckling mode {k + 1}, {gov}: load factor {fmt(lam)}",
+                     view=View("perspective", view_size))
+        figs.append(Figure(name, f"Buckling mode {k + 1} of {gov} (load factor {fmt(lam)}); scaled to a largest "
+                           "translation of 1, drawn at 5 % of the structure's size"))
+    rows = tuple((n, ", ".join(fmt(v) for v in d["load_factors"]) or f"none below {fmt(d.get('lower_bound', np.inf))}",
+                  fmt(b["screen"]["load_factors"].get(n)) if b.get("screen") else "-", str(d["iterations"]),
+                  fmt(max(d["residuals"])) if d["residuals"] else "-")
+                 for n, d in b["by_combination"].items())
+    tables = [("load factors on the analysed mesh", ("combination", "load factors lambda", "screen lambda1 (coarse mesh)",
+                                                     "solves", "largest residual"), rows)]
+    if b.get("screen"):
+        sc = b["screen"]
+        tables.append((f"screen: every ULS combination on a coarse uniform mesh ({fmt(sc['dofs'])} DOFs, SuperLU)",
+                       ("combination", "lambda1"), tuple((n, fmt(v)) for n, v in sc["load_factors"].items())))
+    text = ("Linear buckling: (K + lambda K_G) phi = 0 with K_G from the membrane forces of the combination's linear "
+            "solution; the smallest positive lambda by a shift-invert Lanczos solve (scipy eigsh, generalised mode about "
+            "0, every step one solve with the static factorisation), each pair checked by its residual. "
+            f"The check asks lambda1 >= {fmt(b['limit'])}: a linear bifurcation analysis ignores imperfections and "
+            "nonlinearity, which bring the real buckling load of doubly curved compression shells down to a "
+            "fraction of the linear one (knock-down factors of 0.2 ... 0.5 are usual for imperfection-sensitive "
+            "shells); below it a geometrically nonlinear analysis with imperfections is needed. The factors use "
+            "the mean stiffness E_mean; with the design stiffness E_mean / gamma_M they are divided by gamma_M = 1.2."
+            + (" Every ULS combination was screened on a coarse mesh and those within "
+               f"{fmt(100 * b['screen']['margin'])} % of the smallest were solved on the analysed mesh."
+               if b.get("screen") else ""))
+    return Section("Buckling", text=text, tables=tuple(tables), figures=tuple(figs))
 
 
 #: The timed phases of a solve, reported apart in the accuracy tables.
@@ -432,15 +592,30 @@ def _fabricate_checks(run: Run) -> list[Check]:
 
 def _fem_checks(run: Run) -> list[Check]:
     s = run.outputs["fem"].summary
+    chk = s["stress_check"]
+    d_name, u_name = s.get("deflection_combination"), chk.get("combination")
+    combos = s.get("combinations") or {}
+    eq = max([s["equilibrium_error"]] + [c["equilibrium_error"] for c in combos.values()])
+    comp = chk.get("components") or {}
+    worst = max(comp, key=comp.get) if comp else None
     out = [
-        Check("deflection", f"{fmt(s['max_deflection_m'] * 1e3)} mm",
+        Check("deflection" + (f" ({d_name})" if d_name else ""), f"{fmt(s['max_deflection_m'] * 1e3)} mm",
               f"<= {fmt(s['deflection_limit_m'] * 1e3)} mm (span/{fmt(s['span_limit_ratio'])})",
               bool(s["deflection_ok"])),
-        Check("stress utilisation", fmt(s["max_utilisation"]), "<= 1", bool(s["stress_ok"]),
-              f"max von Mises {fmt(s['max_von_mises_pa'] / 1e6)} MPa"),
-        Check("equilibrium: reactions balance the load", fmt(s["equilibrium_error"]),
-              f"<= {fmt(s['equilibrium_limit'])}", bool(s["equilibrium_ok"])),
+        Check("stress utilisation outside the singular discs" + (f" ({u_name})" if u_name else ""),
+              fmt(s["max_utilisation"]), "<= 1", bool(s["stress_ok"]),
+              (f"largest single component: {_COMPONENT_NAMES[worst]} {fmt(comp[worst])}; " if worst else "")
+              + f"singular peak {fmt(s['peak_utilisation_singular'])} inside discs of "
+              f"{fmt(chk['excluded_radius_m'] * 1e3)} mm (not checked: it grows with refinement)"),
     ]
+    if "buckling" in s:
+        b = s["buckling"]
+        bound = not b["load_factors"]
+        out.append(Check(f"buckling load factor ({b['combination']})",
+                         ("> " if bound else "") + fmt(b["governing_factor"]), f">= {fmt(b['limit'])}", bool(b["ok"]),
+                         "linear bifurcation, mean stiffness" + ("; no positive factor found below it" if bound else "")))
+    out.append(Check("equilibrium: reactions balance the load" + (" (every combination)" if combos else ""), fmt(eq),
+                     f"<= {fmt(s['equilibrium_limit'])}", bool(eq <= s["equilibrium_limit"])))
     if "error_estimate" in s:
         est, chosen = s["error_estimate"], s["chosen"]
         tols = est["tols"]
@@ -487,8 +662,11 @@ SECTION_BUILDERS = (
     ("formfind", _formfind_section),
     ("planarize", _planarize_section),
     ("fabricate", _fabricate_section),
+    ("fem", _assumptions_section),
+    ("fem", _loads_section),
     ("fem", _fem_section),
     ("fem", _reactions_section),
+    ("fem", _buckling_section),
     ("fem", _accuracy_section),
     ("compare", _compare_section),
     ("joint", _joint_section),
@@ -533,11 +711,13 @@ def run_metrics(scene: Scene, run: Run) -> dict:
 
     Keys: panels, rise_m, mass_kg (bill of materials, or the analysed panels without
     fabrication), max_utilisation, max_deflection_m, deflection_limit_m, e_dev_max_m,
-    planarity_max, reactions_n (force on the structure of every support group, N),
-    passed (every check of the report).
+    planarity_max, reactions_n (by combination, or the analysed load: the force on the structure
+    of every support group, N), buckling_factor (the smallest linear buckling load factor of the
+    ULS combinations) and buckling_combination, passed (every check of the report).
     """
     out: dict = dict.fromkeys(("panels", "rise_m", "mass_kg", "max_utilisation", "max_deflection_m",
-                               "deflection_limit_m", "e_dev_max_m", "planarity_max", "reactions_n"))
+                               "deflection_limit_m", "e_dev_max_m", "planarity_max", "reactions_n",
+                               "buckling_factor", "buckling_combination"))
     o = run.outputs
     if "grid" in o:
         out["panels"] = int(o["grid"].mesh.n_faces)
@@ -551,7 +731,15 @@ def run_metrics(scene: Scene, run: Run) -> dict:
         out["max_utilisation"] = float(s["max_utilisation"])
         out["max_deflection_m"] = float(s["max_deflection_m"])
         out["deflection_limit_m"] = float(s["deflection_limit_m"])
-        out["reactions_n"] = [list(map(float, r["force_n"])) for r in s.get("reactions", [])]
+        if s.get("combinations"):
+            out["reactions_n"] = {n: [list(map(float, r["force_n"])) for r in c["reactions"]]
+                                  for n, c in s["combinations"].items()}
+        else:
+            out["reactions_n"] = {s.get("analysed_load", "loads"): [list(map(float, r["force_n"]))
+                                                                    for r in s.get("reactions", [])]}
+        if "buckling" in s:
+            out["buckling_factor"] = float(s["buckling"]["governing_factor"])
+            out["buckling_combination"] = s["buckling"]["combination"]
     if "fabricate" in o:
         from hexfem.fabrication import bill_of_materials
 

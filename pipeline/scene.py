@@ -12,7 +12,7 @@ from typing import Any, get_origin, get_type_hints
 
 from hexfem.errors import InputError
 
-__all__ = ["Scene", "load_scene", "scene_from_dict", "SCENES_DIR"]
+__all__ = ["Scene", "load_scene", "scene_from_dict", "scene_load_set", "SCENES_DIR"]
 
 SCENES_DIR = Path(__file__).resolve().parent / "scenes"
 
@@ -38,6 +38,36 @@ def _loads(value: list) -> None:
     if not all(isinstance(spec, str) for spec in value):
         raise InputError(f"loads must be strings, got {value!r}")
     parse_loads(value)
+
+
+def _load_case_tables(value: list) -> None:
+    from hexfem.fem.loading import load_case
+
+    for i, t in enumerate(value):
+        if not isinstance(t, dict):
+            raise InputError(f"load_case {i + 1} must be a table with name and loads, got {t!r}")
+        bad = sorted(set(t) - {"name", "loads", "action", "duration"})
+        if bad or "name" not in t or "loads" not in t:
+            raise InputError(f"load_case {t.get('name', i + 1)!r}: keys are name, loads (list of load specs), "
+                             f"action, duration" + (f"; unknown: {bad[0]!r}" if bad else "; name and loads are needed"))
+        if not isinstance(t["loads"], list):
+            raise InputError(f"load_case {t['name']!r}: loads must be a list of load specs, got {t['loads']!r}")
+        load_case(t["name"], t["loads"], action=t.get("action"), duration=t.get("duration"))
+
+
+def _combination_tables(value: list) -> None:
+    for i, t in enumerate(value):
+        if not isinstance(t, dict):
+            raise InputError(f"combination {i + 1} must be a table with name, limit_state and factors, got {t!r}")
+        bad = sorted(set(t) - {"name", "limit_state", "factors"})
+        if bad or not {"name", "limit_state", "factors"} <= set(t):
+            raise InputError(f"combination {t.get('name', i + 1)!r}: keys are name, limit_state (uls or sls) and "
+                             "factors (a table case = factor)" + (f"; unknown: {bad[0]!r}" if bad else ""))
+        if not isinstance(t["factors"], dict):
+            raise InputError(f"combination {t['name']!r}: factors must be a table case = factor, got {t['factors']!r}")
+        from hexfem.fem.combinations import Combination
+
+        Combination(t["name"], t["limit_state"], tuple(t["factors"].items()))
 
 
 def _springs(value: list) -> None:
@@ -119,6 +149,23 @@ class AnalysisSection:
                            "(0: the same as tol)", lo=0.0, hi=0.5)
     compare_models: bool = _f(False, "with tol: run uniform shells and quadratic tetrahedra beside the "
                               "chosen sequence and report their speed against error")
+    load_case: list = _f([], "load cases ([[analysis.load_case]]: name, loads, action, duration); none: "
+                         "the loads above as one unfactored case", check=_load_case_tables)
+    combination: list = _f([], "combinations ([[analysis.combination]]: name, limit_state, factors)",
+                           check=_combination_tables)
+    combinations: str = _f("en1990", "with load cases: 'en1990' adds the EN 1990 combinations of the cases' "
+                           "actions to the given ones, 'given' uses the given ones only", choices=("en1990", "given"))
+    gamma_g: float = _f(1.35, "partial factor of unfavourable permanent actions (EN 1990 A1.2(B))", lo=0.0)
+    gamma_g_inf: float = _f(1.0, "partial factor of favourable permanent actions", lo=0.0)
+    gamma_q: float = _f(1.5, "partial factor of variable actions", lo=0.0)
+    psi0_imposed: float = _f(0.0, "combination factor psi_0 of imposed roof loads (category H)", lo=0.0, hi=1.0)
+    psi0_snow: float = _f(0.5, "combination factor psi_0 of snow (sites up to 1000 m)", lo=0.0, hi=1.0)
+    psi0_wind: float = _f(0.6, "combination factor psi_0 of wind", lo=0.0, hi=1.0)
+    buckling_modes: int = _f(4, "linear buckling load factors per ULS combination (0: no buckling check)", lo=0)
+    buckling_min_factor: float = _f(3.0, "smallest accepted linear buckling load factor of the ULS "
+                                    "combinations", lo=0.0, lo_open=True)
+    buckling_combinations: list = _f([], "ULS combinations whose buckling is analysed on the chosen mesh "
+                                     "(empty: every one is screened on a coarse mesh, the governing one solved)")
 
 
 @dataclass(frozen=True)
@@ -249,10 +296,41 @@ def scene_from_dict(data: dict, *, source: str | None = None) -> Scene:
     if scene.analysis.compare_models and scene.analysis.tol == 0:
         raise InputError(f"{origin}: analysis.compare_models needs analysis.tol > 0 (the accuracy-targeted "
                          "sequence the models are compared with); set analysis.tol or remove compare_models")
+    if scene.analysis.combination and not scene.analysis.load_case:
+        raise InputError(f"{origin}: analysis.combination needs [[analysis.load_case]] tables (the cases it combines)")
+    if scene.analysis.load_case:
+        try:
+            ls = scene_load_set(scene.analysis)
+        except InputError as exc:
+            raise InputError(f"{origin}: {exc}") from None
+        bad = [n for n in scene.analysis.buckling_combinations if n not in {c.name for c in ls.of("uls")}]
+        if bad:
+            raise InputError(f"{origin}: analysis.buckling_combinations names {bad[0]!r}, not a ULS combination; "
+                             f"ULS: {', '.join(c.name for c in ls.of('uls'))}")
+    elif scene.analysis.buckling_combinations:
+        raise InputError(f"{origin}: analysis.buckling_combinations needs [[analysis.load_case]] tables")
     if scene.analysis.stress_tol > 0 and scene.analysis.tol == 0:
         raise InputError(f"{origin}: analysis.stress_tol = {scene.analysis.stress_tol} needs analysis.tol > 0 "
                          "(an accuracy-targeted analysis); set analysis.tol or remove stress_tol")
     return scene
+
+
+def scene_load_set(analysis):
+    """The LoadSet of an analysis section (or its dict) with load cases; None without them."""
+    from hexfem.fem.combinations import Combination, LoadSet, en1990
+    from hexfem.fem.loading import load_case
+
+    a = analysis if isinstance(analysis, dict) else dataclasses.asdict(analysis)
+    if not a["load_case"]:
+        return None
+    cases = tuple(load_case(t["name"], t["loads"], action=t.get("action"), duration=t.get("duration"))
+                  for t in a["load_case"])
+    given = tuple(Combination(t["name"], t["limit_state"], tuple(t["factors"].items())) for t in a["combination"])
+    combos = given
+    if a["combinations"] == "en1990":
+        combos = en1990(cases, gamma_g=a["gamma_g"], gamma_g_inf=a["gamma_g_inf"], gamma_q=a["gamma_q"],
+                        psi0={"imposed": a["psi0_imposed"], "snow": a["psi0_snow"], "wind": a["psi0_wind"]}) + given
+    return LoadSet(cases, combos)
 
 
 def load_scene(path: str | Path) -> Scene:

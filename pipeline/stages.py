@@ -14,7 +14,7 @@ from hexfem.materials import get_material
 from .runner import Stage
 from .scene import Scene
 
-__all__ = ["pipeline_stages", "fem_problem"]
+__all__ = ["pipeline_stages", "fem_problem", "fem_load_set", "analysed_loads"]
 
 log = logging.getLogger("hexfem")
 
@@ -109,17 +109,36 @@ def fem_problem(p: dict, net, mesh):
     return structure, supports, parse_loads(p["loads"])
 
 
+def fem_load_set(p: dict):
+    """The scene's LoadSet (None without [[analysis.load_case]] tables: the loads as one case)."""
+    from .scene import scene_load_set
+
+    return scene_load_set(p)
+
+
 def _fem(p: dict, inputs: dict):
     from hexfem.fem.analysis import analyze
 
     structure, supports, loads = fem_problem(p, inputs["grid"], inputs["planarize"].mesh)
+    load_set = fem_load_set(p)
+    common = dict(span_limit_ratio=p["span_limit_ratio"], load_set=load_set, buckling_modes=p["buckling_modes"],
+                  buckling_combinations=p["buckling_combinations"] or None, buckling_limit=p["buckling_min_factor"])
+    drive = None if load_set is not None else loads
     if p["tol"] > 0:  # accuracy-targeted: hexfem picks the model, order and mesh
-        return analyze(structure, supports, loads, model=p["model"], tol=p["tol"],
-                       stress_tol=p["stress_tol"] or None,
-                       span_limit_ratio=p["span_limit_ratio"])
+        return analyze(structure, supports, drive, model=p["model"], tol=p["tol"],
+                       stress_tol=p["stress_tol"] or None, **common)
     model = "shell" if p["model"] == "auto" else p["model"]
-    return analyze(structure, supports, loads, model=model, mesh_size=p["mesh_size"],
-                   span_limit_ratio=p["span_limit_ratio"])
+    return analyze(structure, supports, drive, model=model, mesh_size=p["mesh_size"], **common)
+
+
+def analysed_loads(p: dict, structure, loads):
+    """The loads the global analysis was graded for: the driver combination, or the scene's loads."""
+    load_set = fem_load_set(p)
+    if load_set is None:
+        return loads
+    from hexfem.fem.design import driver_combination
+
+    return load_set.resolve(driver_combination(load_set, structure), structure)
 
 
 # ---------------------------------------------------------------------- joint check
@@ -135,6 +154,7 @@ def _joint(p: dict, inputs: dict):
 
     pl = inputs["planarize"]
     structure, _, loads = fem_problem(p, inputs["grid"], pl.mesh)
+    loads = analysed_loads(p, structure, loads)  # the region carries what drove the global result
     result = inputs["fem"].result
     # the sub-model cuts the panels around the vertex: no panel may have a reflex corner there
     reflex_vertex = np.zeros(pl.mesh.n_vertices, dtype=bool)
@@ -160,6 +180,7 @@ def _compare(p: dict, inputs: dict):
     from hexfem.fem.compare import compare_models
 
     structure, supports, loads = fem_problem(p, inputs["grid"], inputs["planarize"].mesh)
+    loads = analysed_loads(p, structure, loads)
     return compare_models(structure, supports, loads, inputs["fem"].targeted, progress=log.info)
 
 

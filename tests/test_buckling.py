@@ -109,3 +109,24 @@ def test_cylinder_in_axial_compression_reaches_the_classical_value():
     sigma_cl = E * t / (R * np.sqrt(3 * (1 - nu**2)))
     assert bk.load_factors[0] * sigma0 == pytest.approx(sigma_cl, rel=0.02)
     assert bk.load_factors[0] * sigma0 >= sigma_cl * 0.999  # discretisation errors stiffen it
+
+
+def test_positive_factor_found_when_the_reversed_load_buckles_first():
+    # SS square, N_x = -lambda (compression) with N_y = +10 lambda (tension): the reversed load
+    # (N_y compressive) buckles at a small negative lambda, the load itself only in many half-waves.
+    # [TG] 9.2 with both forces: D pi^2 (m^2 + n^2)^2 = lambda (m^2 - T n^2) (a = b = 1), so the
+    # smallest positive lambda is at m = 5, n = 1: D pi^2 26^2 / 15, and lambda = -4 D pi^2 / 9 < 0
+    E, nu, t, a, T = 10e9, 0.3, 0.01, 1.0, 10.0
+    mesh = square(a)
+    st = Structure.panels(mesh, thickness=t, material=Material("m", E, nu, 500.0, 1e7))
+    sup = [parse_support(mesh, s) for s in ("x=0:uz,rx,ux", f"x={a}:uz,rx", "y=0:uz,ry,uy", f"y={a}:uz,ry")]
+    n = 30
+    s = np.linspace(0, a, n + 1)
+    w = _trapezoid(n) * a
+    specs = (_edge_load(np.c_[np.full(n + 1, a), s, np.zeros(n + 1)], w, (-1.0, 0.0, 0.0))
+             + _edge_load(np.c_[s, np.full(n + 1, a), np.zeros(n + 1)], w, (0.0, T, 0.0)))
+    out = solve_load_set(st, sup, _one(specs), surface=structured_square(a, n), buckling_modes=1)
+    bk = out.buckling["c"]
+    D = E * t**3 / (12 * (1 - nu**2))
+    assert bk.info["negative_load_factors"][0] == pytest.approx(-4 * np.pi**2 * D / 9, rel=0.02)
+    assert bk.load_factors[0] == pytest.approx(np.pi**2 * D * 26**2 / 15, rel=0.05)

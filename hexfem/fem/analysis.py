@@ -165,6 +165,7 @@ def analyze(
     if isinstance(buckling_modes, bool) or not isinstance(buckling_modes, (int, np.integer)) or buckling_modes < 0:
         raise InputError(f"buckling_modes={buckling_modes!r} must be a whole number >= 0")
     buckling_limit = _positive("buckling_limit", buckling_limit)
+    analysed = "loads"
     if loads is None:
         if load_set is None:
             raise InputError("no loads given; give loads or a load_set")
@@ -172,6 +173,7 @@ def analyze(
 
         driver = driver_combination(load_set, structure)
         loads = load_set.resolve(driver, structure)
+        analysed = driver.name
     targeted = None
     if tol is None:
         res = _run_model(model, structure, supports, loads, mesh_size=mesh_size, order=order, solver=solver,
@@ -241,6 +243,7 @@ def analyze(
             "materials": [m.to_dict() if hasattr(m, "to_dict") else str(m) for m in structure.materials],
         },
         "loads": loads.describe(),
+        "analysed_load": analysed,
         "supports": [{"label": s.label, "fixed": [bool(v) for v in s.fixed]} for s in supports],
     })
     summary.update(design)

@@ -171,22 +171,40 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
     start = factor.solves
     Minv = LinearOperator((n, n), matvec=factor.solve, dtype=float)
     A = -KG
+    rng = np.random.default_rng(0)
+    v0 = rng.standard_normal(n)
+
+    def run(which, m, limit):
+        return eigsh(A, k=m, M=K, Minv=Minv, which=which, tol=tol, ncv=min(n, max(2 * m + 1, 20)),
+                     maxiter=limit, v0=v0)
+
     # largest |mu|: the load factors of smallest magnitude, of either sign (well separated from
     # the cluster mu ~ 0 of the rotations); twice as many as wanted, the positive ones kept
     m = min(2 * k, n - 2)
-    ncv = min(n, max(2 * m + 1, 20))
-    rng = np.random.default_rng(0)
     try:
-        mu, phi = eigsh(A, k=m, M=K, Minv=Minv, which="LM", tol=tol, ncv=ncv,
-                        maxiter=maxiter or max(1000, n), v0=rng.standard_normal(n))
+        mu, phi = run("LM", m, maxiter or max(1000, n))
     except ArpackNoConvergence as exc:
         raise ConvergenceError(
             f"buckling of {name!r}: ARPACK did not converge ({len(exc.eigenvalues)} of {m} load factors "
             f"after {factor.solves - start} solves); ask for fewer modes") from None
-    iterations = factor.solves - start
     lam_all = 1.0 / mu
     negative = np.sort(lam_all[lam_all < 0])[::-1]  # nearest zero first
-    bound = float(np.max(np.abs(lam_all)))  # every load factor not found is at least this large
+    bound = float(np.max(np.abs(lam_all)))  # every load factor not computed is at least this large
+    notes = []
+    if np.sum(mu > 0) < k:
+        # parts in tension: the reversed load buckles first; ask for the largest mu (the smallest
+        # positive load factors) directly, within a bounded number of restarts
+        try:
+            mu2, phi2 = run("LA", k, maxiter or 300)
+        except ArpackNoConvergence as exc:
+            mu2, phi2 = exc.eigenvalues, exc.eigenvectors
+            notes.append(f"the search for positive load factors beyond the {m} smallest in magnitude stopped "
+                         f"with {int(np.sum(mu2 > 0))} converged")
+        for j in np.flatnonzero(mu2 > 0):
+            if not np.any(np.isclose(mu, mu2[j], rtol=1e-6, atol=0)):
+                mu = np.r_[mu, mu2[j]]
+                phi = np.column_stack([phi, phi2[:, j]])
+    iterations = factor.solves - start
     keep = np.flatnonzero(mu > 0)
     keep = keep[np.argsort(-mu[keep])][:k]
     mu, phi = mu[keep], phi[:, keep]
@@ -209,4 +227,5 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
         "positive_found": int(len(lam)), "free_dofs": int(n), "computed": int(m),
         "negative_load_factors": [float(v) for v in negative],
         "lower_bound": bound,
+        "notes": notes,
     })

@@ -226,5 +226,5 @@ def check_load_set(
         for comb in combos:
             if comb in by:
                 combos[comb]["buckling_load_factors"] = by[comb]["load_factors"]
-    summary["time_s"] = time.perf_counter() - t0
+    summary["checks_time_s"] = time.perf_counter() - t0
     return summary, fields, multi

@@ -583,8 +583,8 @@ def solve_solid(
 
     if not isinstance(structure, Structure):
         raise InputError(f"structure must be a Structure, got {type(structure).__name__}")
-    if not isinstance(loads, Loads):
-        raise InputError(f"loads must be a Loads, got {type(loads).__name__}")
+    if not (isinstance(loads, Loads) or (hasattr(loads, "face_traction") and hasattr(loads, "point_loads"))):
+        raise InputError(f"loads must be a Loads, a LoadCase or FaceLoads, got {type(loads).__name__}")
     if order not in (1, 2):
         raise InputError(f"order must be 1 or 2, got {order!r}")
     try:
@@ -632,9 +632,15 @@ def solve_solid(
     K = assemble_elasticity(sbasis, lam, mu)
 
     f = np.zeros((n_nodes, 3))
-    if loads.self_weight:
+    if not isinstance(loads, Loads):
+        # part tractions (hexfem.fem.loading) spread through the thickness as body forces
+        # (exact for self-weight; surface loads act on the mid-surface, as the shell applies them)
+        body = np.asarray(loads.face_traction(structure), float) / structure.thickness[:, None]
+        for c in range(3):
+            f[:, c] += _assemble_scalar_load(sbasis, body[solid.tet_part, c])
+    elif loads.self_weight:
         f += _assemble_scalar_load(sbasis, rho)[:, None] * np.asarray(loads.gravity, float)[None, :]
-    if loads.pressure != 0.0:
+    if isinstance(loads, Loads) and loads.pressure != 0.0:
         top_facets = _top_panel_facets(mesh, solid, structure)
         if top_facets.size:
             fb = FacetBasis(mesh, elem, facets=top_facets, intorder=intorder)

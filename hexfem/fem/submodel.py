@@ -435,12 +435,19 @@ def joint_submodel(
     K = assemble_elasticity(sb, lam, mu)
     n = sb.N
     f = np.zeros((n, 3))
-    if loads.self_weight:
+    if not isinstance(loads, Loads):
+        # part tractions (hexfem.fem.loading, e.g. a load combination) as body forces through the thickness
+        body = np.asarray(loads.face_traction(structure), float)[src[solid.tet_part]] / thick[solid.tet_part][:, None]
+        phi = np.stack([np.asarray(sb.basis[i][0]) for i in range(sb.Nbfun)])
+        for c in range(3):
+            fe = np.einsum("ieq,eq->ie", phi, sb.dx) * body[None, :, c]
+            f[:, c] += np.bincount(sb.element_dofs.ravel(), weights=fe.ravel(), minlength=n)
+    elif loads.self_weight:
         phi = np.stack([np.asarray(sb.basis[i][0]) for i in range(sb.Nbfun)])
         fe = np.einsum("ieq,eq->ie", phi, sb.dx) * rho[None, :]
         f += np.bincount(sb.element_dofs.ravel(), weights=fe.ravel(), minlength=n)[:, None] * np.asarray(
             loads.gravity, float)[None, :]
-    if loads.pressure:
+    if isinstance(loads, Loads) and loads.pressure:
         from skfem import FacetBasis, LinearForm
 
         bf = tm.boundary_facets()

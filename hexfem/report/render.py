@@ -157,12 +157,14 @@ def render_field(
     supports: np.ndarray | None = None,
     loads: np.ndarray | None = None,
     undeformed: bool = True,
+    clim: tuple | None = None,
 ) -> Path:
     """Render a finite-element field on a (deformed) mesh.
 
     ``scalars`` per point (P,) or per cell; ``displacement`` (P, 3) warps the mesh by
     ``scale`` (default: the largest displacement drawn as 5 % of the model size).
     ``supports`` (k, 3) are drawn as cones, ``loads`` rows (x, y, z, fx, fy, fz) as arrows.
+    ``clim`` (lo, hi) fixes the colour range (values beyond it saturate).
     """
     pv = _pv()
     grid = femgrid(points, cells)
@@ -193,6 +195,7 @@ def render_field(
         cmap=cmap,
         scalar_bar_args=_BAR | {"title": label},
         show_edges=False,
+        clim=clim,
     )
     if supports is not None and len(supports):
         h = 0.03 * size

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import re
 from pathlib import Path
 
 import numpy as np
@@ -55,10 +56,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"support (repeatable): SEL is {SELECTOR_HELP}; DOFS is 'pinned' "
                    "(translations), 'clamped' (translations and rotations) or a list of "
                    f"ux,uy,uz,rx,ry,rz (default {DEFAULT_SUPPORT})")
-    p.add_argument("--load", action="append", metavar="LOAD",
-                   help="load (repeatable, summed): 'self-weight', 'pressure:PA' (against the "
-                   "panel normal) or 'point:X,Y,Z,FX,FY,FZ' (N at the nearest node); "
-                   "default self-weight")
+    p.add_argument("--load", action="append", metavar="[NAME[ACTION]=]LOAD",
+                   help="load (repeatable): 'self-weight', 'pressure:PA' (against the panel normal) or "
+                   "'point:X,Y,Z,FX,FY,FZ' (N at the nearest node), summed into the analysed load "
+                   "(default self-weight); or named load cases NAME=LOAD (loads of one name summed), "
+                   "which also take 'imposed:PA' (on plan), 'imposed-surface:PA', 'snow:SK_PA' and "
+                   "'wind:QP_PA,AZIMUTH_DEG[,CP_PRESSURE,CP_SUCTION]'; ACTION (permanent, imposed, snow, "
+                   "wind) overrides the action read from the loads, e.g. 'crowd[imposed]=point:3,1.7,1.5,0,0,-1000'")
+    p.add_argument("--combination", action="append", metavar="COMB",
+                   help="with named load cases (repeatable): 'en1990' (the EN 1990 combinations of the "
+                   "cases' actions, the default) or 'LIMIT:NAME=F*CASE+F*CASE' with LIMIT uls or sls")
+    p.add_argument("--buckling", type=int, default=0, metavar="K",
+                   help="linear buckling: the K smallest positive load factors of every ULS combination "
+                   "(screened on a coarse mesh, the governing one on the analysed mesh); default 0: none")
+    p.add_argument("--buckling-min-factor", type=positive_float, default=3.0, metavar="F",
+                   help="smallest accepted buckling load factor (default 3)")
     p.add_argument("--model", choices=("shell", "solid", "auto"), default=None,
                    help="FE model (default shell; with --tol default auto: shell for thin panels, "
                    "solid where the thickness needs it)")
@@ -107,6 +119,43 @@ def _material(args):
     return mat
 
 
+_NAMED = re.compile(r"^\s*([A-Za-z0-9_.\-]+)\s*(?:\[\s*([a-z]+)\s*\])?\s*=(.*)$")
+
+
+def _load_options(load_specs, combination_specs):
+    """(analysed Loads or None, LoadSet or None) from the --load and --combination values."""
+    from hexfem.fem import parse_loads
+    from hexfem.fem.combinations import LoadSet, en1990, parse_combination
+    from hexfem.fem.loading import load_case
+
+    specs = list(load_specs or [])
+    named = [(_NAMED.match(s), s) for s in specs]
+    if not any(m for m, _ in named):
+        if combination_specs:
+            raise InputError("--combination needs named load cases: --load NAME=LOAD (e.g. --load dead=self-weight)")
+        return parse_loads(specs), None
+    plain = [s for m, s in named if not m]
+    if plain:
+        raise InputError(f"--load {plain[0]!r} has no case name; with named load cases every --load is NAME=LOAD")
+    groups: dict = {}
+    for m, s in named:
+        name, action, spec = m.group(1), m.group(2), m.group(3).strip()
+        g = groups.setdefault(name, {"loads": [], "action": None})
+        g["loads"].append(spec)
+        if action:
+            if g["action"] not in (None, action):
+                raise InputError(f"--load {s!r}: case {name!r} was given action {g['action']!r} already")
+            g["action"] = action
+    cases = tuple(load_case(n, g["loads"], action=g["action"]) for n, g in groups.items())
+    combos, auto = [], False
+    for c in combination_specs or ["en1990"]:
+        if c.strip().lower() == "en1990":
+            auto = True
+        else:
+            combos.append(parse_combination(c))
+    return None, LoadSet(cases, (en1990(cases) if auto else ()) + tuple(combos))
+
+
 def _probes(specs) -> np.ndarray:
     rows = []
     for spec in specs or ():
@@ -136,7 +185,7 @@ def _known_corners(path: Path, n_vertices: int):
 
 
 def run(args: argparse.Namespace) -> int:
-    from hexfem.fem import Structure, parse_loads, parse_support
+    from hexfem.fem import Structure, parse_support
     from hexfem.fem.analysis import analyze
 
     out = require_output_dir(args.output, contents="results.json and results.vtu")
@@ -147,7 +196,9 @@ def run(args: argparse.Namespace) -> int:
     corners = _known_corners(src, mesh.n_vertices)
     specs = args.supports or [DEFAULT_SUPPORT]
     supports = [parse_support(mesh, s, corners=corners) for s in specs]
-    loads = parse_loads(args.load or [])
+    loads, load_set = _load_options(args.load, args.combination)
+    if args.buckling < 0:
+        raise InputError(f"--buckling {args.buckling} is not allowed; give a number of load factors >= 0")
     probes = _probes(args.probe)
     model = args.model or ("auto" if args.tol is not None else "shell")
     if model == "auto" and args.tol is None:
@@ -172,7 +223,8 @@ def run(args: argparse.Namespace) -> int:
         span_limit_ratio=args.span_limit, span=args.span, order=args.order, layers=args.layers,
         solver=args.solver,
         tol=args.tol, stress_tol=args.stress_tol, refine=args.refine, max_dofs=args.max_dofs,
-        singular_radius=args.singular_radius,
+        singular_radius=args.singular_radius, load_set=load_set, buckling_modes=args.buckling,
+        buckling_limit=args.buckling_min_factor,
     )
     summary = dict(result.summary)
     summary["input"] = str(src)
@@ -183,6 +235,7 @@ def run(args: argparse.Namespace) -> int:
         "solver": args.solver, "tol": args.tol, "stress_tol": args.stress_tol, "refine": args.refine,
         "max_dofs": args.max_dofs,
         "singular_radius_m": args.singular_radius,
+        "combinations": args.combination, "buckling": args.buckling, "buckling_min_factor": args.buckling_min_factor,
     }
     summary["versions"] = versions()
     with atomic_dir(out) as tmp:
@@ -196,8 +249,13 @@ def run(args: argparse.Namespace) -> int:
                  e["max_von_mises_rel"], e["tols"]["max_von_mises"],
                  "met" if e["tol_met"] else "NOT met", s["chosen"]["mesh_size_m"])
     log.info(
-        "%s: %d DOFs; max deflection %.3g mm (%s span/%g), utilisation %.3f, equilibrium %.1e -> %s",
+        "%s: %d DOFs; max deflection %.3g mm (%s span/%g), utilisation %.3f outside the singular discs, "
+        "equilibrium %.1e -> %s",
         s["model"], s["dofs"], 1e3 * s["max_deflection_m"], "within" if s["deflection_ok"] else "EXCEEDS",
         s["span_limit_ratio"], s["max_utilisation"], s["equilibrium_error"], out,
     )
+    if "buckling" in s:
+        b = s["buckling"]
+        log.info("buckling: load factor %.4g under %s (limit %g) -> %s", b["governing_factor"], b["combination"],
+                 b["limit"], "ok" if b["ok"] else "FAILS")
     return 0
