@@ -540,9 +540,13 @@ def _joint_section(run: Run, out: Path, view_size) -> Section | None:
         return Section("Joint check (sub-model)", text=f"Not possible: {joint['skipped']}.")
     res, s = joint.result, joint.summary
     name = "fig_joint_von_mises.png"
+    # coloured up to the largest stress of the part the check covers (inside the band along the
+    # cut, where the prescribed shell displacements disturb the solid): the band saturates
     render_field(res.points, res.cells, out / name, scalars=res.point_data["von_mises_pa"] / 1e6,
                  label="von Mises [MPa]", title=f"Joint sub-model at vertex {s['vertex']}",
-                 view=View("perspective", view_size))
+                 view=View("perspective", view_size), clim=(0.0, max(s["max_von_mises_pa"] / 1e6, 1e-9)))
+    holes = (f"{s['holes']} bolt hole{'s' if s['holes'] != 1 else ''} modelled" if s["holes"]
+             else "no bolt hole modelled (none fits inside the region)")
     rows = (
         ("vertex / centre", f"{s['vertex']} at ({', '.join(fmt(c) for c in s['centre_m'])}) m"),
         ("cut radius / band left out", f"{fmt(s['radius_m'])} m / {fmt(s['band_m'])} m"),
@@ -553,10 +557,12 @@ def _joint_section(run: Run, out: Path, view_size) -> Section | None:
         ("equilibrium error", fmt(s["equilibrium_error"])),
         ("time", f"{fmt(s['time_s']['total'])} s"),
     )
-    return Section("Joint check (sub-model)", rows=rows, figures=(Figure(name, "von Mises stress in the "
-                   "joint region, bolt holes included"),), text=s["kind"] + ". The global check does not "
-                   "mesh the bolt holes; this sub-model resolves them at the most stressed joint whose "
-                   "panels it can cut.")
+    return Section("Joint check (sub-model)", rows=rows, figures=(Figure(name, f"von Mises stress in the "
+                   f"joint region ({len(s['faces'])} panels, {holes}); colours up to the largest stress inside "
+                   f"the {fmt(s['band_m'] * 1e3)} mm band along the cut, which the check leaves out and which "
+                   "saturates"),), text=s["kind"] + ". The global check does not "
+                   f"mesh the bolt holes; this sub-model cuts {len(s['faces'])} panels around the vertex the global "
+                   f"shell stresses most (of those whose panels it can cut), {holes}.")
 
 
 # ---------------------------------------------------------------------- checks
