@@ -118,25 +118,27 @@ def test_combinations_are_factored_sums_on_one_factorisation(dome, monkeypatch):
     combos = en1990(cases) + (parse_combination("sls:mixed=0.3*dead+2*wx+0.7*snow"),)
     ls = LoadSet(tuple(cases), combos)
     assert len(combos) > 2 * len(cases)
-    import hexfem.fem.solve as solve_mod
+    import hexfem.linalg as linalg
 
     counts = {"factor": 0, "rhs": 0}
-    for name in ("_pardiso_factor", "_splu_factor"):
-        orig = getattr(solve_mod, name)
+    orig = linalg.factorize
 
-        def counted(K, _orig=orig):
-            counts["factor"] += 1
-            inner = _orig(K)
+    class Counted:  # the factorisation, counting its right-hand sides
+        def __init__(self, inner):
+            self.inner = inner
 
-            def solve(b):
-                counts["rhs"] += 1 if np.ndim(b) == 1 else np.shape(b)[1]
-                return inner(b)
+        def solve(self, b):
+            counts["rhs"] += 1 if np.ndim(b) == 1 else np.shape(b)[1]
+            return self.inner.solve(b)
 
-            if hasattr(inner, "free"):
-                solve.free = inner.free
-            return solve
+        def close(self):
+            self.inner.close()
 
-        monkeypatch.setattr(solve_mod, name, counted)
+    def counted(*args, **kw):
+        counts["factor"] += 1
+        return Counted(orig(*args, **kw))
+
+    monkeypatch.setattr(linalg, "factorize", counted)
     out = solve_load_set(st, sup, ls, surface=surface)
     assert counts["factor"] == 1  # one factorisation for every case and combination
     # one solve per case, plus at most three refinement steps per case

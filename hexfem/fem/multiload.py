@@ -14,13 +14,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import SingularSystemError, InputError
 from .checks import design_fields
 from .combinations import LoadSet
 from .meshing import SurfaceMesh
 from .problem import Structure, Support
 from .results import FemResult
-from .solve import BACKWARD_LIMIT, LinearSolve, available_solvers, check_rigid_modes
+from ..linalg import BACKWARD_LIMIT
+from .solve import LinearSolve, available_solvers, check_rigid_modes
 
 __all__ = ["Factor", "factorize", "LoadSetResult", "solve_load_set", "surface_of", "SPLU_MANY_SOLVES"]
 
@@ -52,7 +53,7 @@ class Factor:
     """
 
     def __init__(self, K, *, solver: str = "auto") -> None:
-        from . import solve as _solve
+        from .. import linalg
 
         names = available_solvers()
         choice = names[0] if solver == "auto" else solver
@@ -66,7 +67,7 @@ class Factor:
                 f"the stiffness matrix has {int(np.sum(~(diag > 0)))} degrees of freedom without stiffness: "
                 "the supports leave the structure free to move (a mechanism)")
         t0 = time.perf_counter()
-        self._solve = _solve._pardiso_factor(K) if choice == "pardiso" else _solve._splu_factor(K)
+        self._factor = linalg.factorize(K, definite=True, method=choice, what="stiffness matrix")
         self.time_s = time.perf_counter() - t0
         self.name = choice
         self.n = K.shape[0]
@@ -77,11 +78,10 @@ class Factor:
         b = np.asarray(b, dtype=float)
         k = 1 if b.ndim == 1 else b.shape[1]
         self.solves += k
-        return np.asarray(self._solve(b), dtype=float).reshape(b.shape)
+        return np.asarray(self._factor.solve(b), dtype=float).reshape(b.shape)
 
     def free(self) -> None:
-        if hasattr(self._solve, "free"):
-            self._solve.free()
+        self._factor.close()
 
 
 def factorize(K, *, solver: str = "auto") -> Factor:
@@ -247,7 +247,7 @@ def solve_load_set(
         timings["solve"] = time.perf_counter() - t0
         worst = max(back) if back else 0.0
         if not np.isfinite(worst) or worst > BACKWARD_LIMIT:
-            raise InputError(
+            raise SingularSystemError(
                 f"the stiffness matrix is singular to working precision ({factor.name}: backward error "
                 f"{worst:.3g} of a load case): the supports leave the structure free to move (a mechanism)")
         U = np.zeros((op.ndof, len(cases)))
