@@ -141,7 +141,10 @@ def _support_vertices(run: Run) -> dict[str, np.ndarray]:
 
 def _panel_utilisation(run: Run) -> np.ndarray | None:
     """Largest utilisation on every panel, or None: over its cells (the FEM cells' part is
-    the face) and their nodes, so that the largest over the panels is the analysis's."""
+    the face) and their nodes, so that the largest over the panels is the analysis's. With
+    load combinations, the envelope of the ULS combinations' design utilisation at the nodes
+    (singular points included: the 3dm shows where a panel is loaded, the report's check
+    takes the converging value outside the singular discs)."""
     an, fab = run.outputs.get("fem"), run.outputs.get("fabricate")
     if an is None or fab is None:
         return None
@@ -154,7 +157,12 @@ def _panel_utilisation(run: Run) -> np.ndarray | None:
     n = fab.parts.panels.count
     if part.size == 0 or part.size != cell.size or part.min() < 0 or part.max() >= n:
         return None
-    nodal = res.point_data.get("utilisation")
+    uls = [name for name, c in an.summary.get("combinations", {}).items() if "check" in c]
+    fields = [res.point_data[f"utilisation:{name}"] for name in uls
+              if f"utilisation:{name}" in res.point_data]
+    nodal = np.max(fields, axis=0) if fields else res.point_data.get("utilisation")
+    if fields:
+        cell = np.zeros_like(cell)
     if nodal is not None:
         at_nodes = np.concatenate([np.asarray(nodal)[np.asarray(b)].max(axis=1) for b in res.cells.values()])
         if at_nodes.size == cell.size:
@@ -812,7 +820,9 @@ def run_metrics(scene: Scene, run: Run) -> dict:
     """The figures a designer compares variants by (None where a stage did not run).
 
     Keys: panels, rise_m, mass_kg (bill of materials, or the analysed panels without
-    fabrication), max_utilisation, max_deflection_m, deflection_limit_m, axis_gap_max_m,
+    fabrication), max_utilisation (the checked value, outside the singular discs),
+    peak_utilisation_singular (the whole-field peak inside them, not a check), max_deflection_m,
+    deflection_limit_m, axis_gap_max_m,
     e_dev_max_m (the paper's measure), planarity_max, closeness_max_m / closeness_mean_m (how
     far planarization moved the form-found vertices) with mean_edge_m (the planarized net's
     mean edge, to read them against), reactions_n (by combination, or the analysed load: the
@@ -840,6 +850,8 @@ def run_metrics(scene: Scene, run: Run) -> dict:
         s = o["fem"].summary
         out["mass_kg"] = float(s["structure"]["mass_kg"])
         out["max_utilisation"] = float(s["max_utilisation"])
+        # the whole-field peak, inside the singular discs: labelled, never the check
+        out["peak_utilisation_singular"] = float(s["peak_utilisation_singular"])
         out["max_deflection_m"] = float(s["max_deflection_m"])
         out["deflection_limit_m"] = float(s["deflection_limit_m"])
         if s.get("combinations"):

@@ -95,7 +95,8 @@ def same(a, b, where="output"):
     """Deep comparison of stage outputs; timing diagnostics differ between runs and are skipped.
 
     Floats to 1e-7 relative: a dask worker runs BLAS on one thread, this process on several,
-    so sums may be taken in another order. Quantities that are round-off by nature (a sum of
+    so sums may be taken in another order (and threaded PARDISO is not bitwise reproducible:
+    the solvers' refinement counts are skipped). Quantities that are round-off by nature (a sum of
     reactions that should be 0, residuals, equilibrium errors) are compared to 1e-9 absolute
     (1 nN, 1 nm), which is far below any figure the report prints.
     """
@@ -112,7 +113,12 @@ def same(a, b, where="output"):
             np.testing.assert_array_equal(a, b, err_msg=where)
     elif isinstance(a, dict):
         assert a.keys() == b.keys(), where
+        solver = re.search(r"solver'?\]?$", where) is not None
         for k in a:
+            # a solver's refinement count is a diagnostic of its path: threaded PARDISO is not
+            # bitwise reproducible, so one more refinement step may reach the same round-off
+            if solver and k in ("iterations", "refinement_steps", "steps"):
+                continue
             if not re.search(r"time|timing|elapsed|duration", str(k)):
                 same(a[k], b[k], f"{where}[{k!r}]")
     elif isinstance(a, (list, tuple)):
