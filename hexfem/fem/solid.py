@@ -56,11 +56,16 @@ class SolidNodes:
         Mid-surface node under a vertex node; -1 for edge nodes.
     mid_pair : (P, 2)
         Mid-surface nodes under the two ends of an edge node ((m, m) for a vertex node).
+    flat : (P, 3) bool
+        Whether a part at the node's mid-surface node(s) lies in a plane x = c, y = c or
+        z = c (its normal along that axis): a plane support through such a node holds that
+        part's mid-surface, not a line across it (see :func:`support_constraints`).
     """
 
-    def __init__(self, points, proj, zeta, normal, mid_node, mid_pair):
+    def __init__(self, points, proj, zeta, normal, mid_node, mid_pair, flat=None):
         self.points, self.proj, self.zeta, self.normal = points, proj, zeta, normal
         self.mid_node, self.mid_pair = mid_node, mid_pair
+        self.flat = np.zeros((len(points), 3), dtype=bool) if flat is None else flat
 
 
 def solid_nodes(solid: ThinSolidMesh, mesh, sbasis) -> SolidNodes:
@@ -87,7 +92,19 @@ def solid_nodes(solid: ThinSolidMesh, mesh, sbasis) -> SolidNodes:
         zeta[ed] = 0.5 * (solid.node_zeta[a] + solid.node_zeta[b])
         nn = line[mid_v[a]] + line[mid_v[b]]
         normal[ed] = nn / np.linalg.norm(nn, axis=1, keepdims=True)
-    return SolidNodes(sbasis.doflocs.T.copy(), proj, zeta, normal, mid_node, mid_pair)
+    # the axis planes each mid-surface node's parts lie in (triangle normals = part normals)
+    tri = solid.mid.triangles
+    p = solid.mid.points[tri]
+    tn = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    tn /= np.linalg.norm(tn, axis=1, keepdims=True)
+    aligned = 1.0 - tn**2 < _ALIGN_TOL  # (T, 3)
+    flat_mid = np.zeros((len(solid.mid.points), 3), dtype=bool)
+    np.logical_or.at(flat_mid, tri.ravel(), np.repeat(aligned, 3, axis=0))
+    flat = np.zeros((n_dofs, 3), dtype=bool)
+    flat[vd] = flat_mid[mid_v]
+    if sbasis.edge_dofs.size:
+        flat[ed] = flat_mid[mid_v[a]] | flat_mid[mid_v[b]]
+    return SolidNodes(sbasis.doflocs.T.copy(), proj, zeta, normal, mid_node, mid_pair, flat)
 
 
 # ----------------------------------------------------------------------------- junction ties
@@ -214,6 +231,13 @@ def support_constraints(
       (the normal inside a part, the mitre direction at a fold), and along a
       supported segment or plane also the tangential one ("hard" simple support: the line may
       rotate about the segment only). A pinned point is a hinge, a pinned edge a hinge line.
+      Where a part lies in a supported plane (an end wall in x = 0), the support holds its
+      mid-surface, as in the shell model, and the lines through it, including the mitred
+      lines of the folds to the parts that cross the plane, keep the component along the
+      line only: their other nodes lie up to t / 2 off the plane, and fixing the tangential
+      component there would clamp the crossing parts' ends in their own plane (a deep wall's
+      slope held over its thickness: a simply supported box beam with end walls came out
+      three times too stiff).
     * any rotation fixed: every node of the line gets every fixed translation. 'clamped'
       (all six) fixes the whole line; a symmetry plane x = c of a plate is 'ux,ry,rz'. A fixed
       rotation is restrained only through the fixed translations (the solid has no
@@ -248,7 +272,7 @@ def support_constraints(
             for axis, _ in s.planes:
                 line = np.cross(n, eye[axis])
                 norm = np.linalg.norm(line, axis=1)
-                ok = norm > 1e-6
+                ok = (norm > 1e-6) & ~nodes.flat[ids, axis]
                 line[ok] /= norm[ok, None]
                 line[~ok] = 0.0
                 w += line[:, :, None] * line[:, None, :]
