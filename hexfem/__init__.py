@@ -41,6 +41,8 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     "parse_support": "fem.problem",
     "Analysis": "fem.analysis",
     "analyze": "fem.analysis",
+    "PanelBoxes": "fem.boxes",
+    "panel_boxes": "fem.boxes",
 })
 
 __version__ = "0.1.0"
@@ -56,6 +58,7 @@ __all__ = [
     "InputError",
     "Loads",
     "Material",
+    "PanelBoxes",
     "Planarized",
     "PolyMesh",
     "SingularSystemError",
@@ -66,6 +69,7 @@ __all__ = [
     "form_find",
     "get_material",
     "hexagon_net",
+    "panel_boxes",
     "parse_loads",
     "parse_support",
     "planarize",

@@ -102,3 +102,208 @@ def test_box_girder_against_beam_theory(model):
     assert -d[:, 2] == pytest.approx(ref, rel=0.03)  # measured +1.6 % (shell), +1.0 % (solid)
     assert -res.applied[2] == pytest.approx(area * L * PLY.density * G_ACC, rel=1e-12)
     assert res.equilibrium_error < 1e-10
+
+
+# ------------------------------------------------------------------ panel boxes of a fabrication
+def _fabrication(wall_height=0.06, t=0.01):
+    import warnings
+
+    from hexfem.errors import GeometryWarning
+    from hexfem.fabrication import fabricate
+    from hexfem.fem.cases import planar_dome
+
+    net, mesh = planar_dome(6, side=2.0, rise=0.4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)  # pilot holes that do not fit the short walls
+        fab = fabricate(mesh, panel_thickness=t, wall_height=wall_height, wall_thickness=t, panel_material=PLY,
+                        wall_material=PLY)
+    return net, fab
+
+
+@pytest.fixture(scope="module")
+def dome_boxes():
+    from hexfem.fem.boxes import panel_boxes
+
+    net, fab = _fabrication()
+    return net, fab, panel_boxes(fab)
+
+
+def test_boxes_share_edges_and_axes(dome_boxes):
+    net, fab, bx = dome_boxes
+    st, m = bx.structure, fab.mesh
+    nf = m.n_faces
+    assert np.array_equal(st.mesh.vertices[: m.n_vertices], m.vertices)  # selectors on the net hold
+    assert [list(f) for f in st.mesh.faces[:nf]] == [list(f) for f in m.faces]
+    assert np.all(st.kind[:nf] == PART_PANEL) and np.all(st.kind[nf:] == PART_WALL)
+    # every net edge: its panels and exactly one wall (a T-junction inside, an L on the boundary)
+    count = {tuple(sorted(e)): 0 for e in st.mesh.edges.tolist()}
+    for f in st.mesh.faces:
+        f = [int(i) for i in f]
+        for a, b in zip(f, f[1:] + f[:1]):
+            count[tuple(sorted((a, b)))] += 1
+    for e, k in zip(m.edges.tolist(), m.edge_face_count):
+        assert count[tuple(sorted(e))] == k + 1
+    # every vertex's axis (vertex -> its bottom) is one edge shared by all of its walls
+    valence = np.bincount(m.edges.ravel(), minlength=m.n_vertices)
+    assert np.all(bx.axis_bottom >= m.n_vertices)
+    for v in range(m.n_vertices):
+        assert count[tuple(sorted((v, int(bx.axis_bottom[v]))))] == valence[v]
+    # the axis bottoms are the fabrication's wall corners v - h a
+    w = fab.parts.walls
+    np.testing.assert_allclose(st.mesh.vertices[bx.axis_bottom[w.edges[:, 0]]], w.corners[:, 3], atol=1e-12)
+    # twisted walls (averaged normals) are split into two planar triangles, planar ones kept
+    assert bx.diagnostics["walls_split"] == int(np.sum(w.planarity > 1e-9 * np.linalg.norm(
+        w.corners[:, 2] - w.corners[:, 0], axis=1)))
+    assert st.mesh.n_faces == nf + m.n_edges + bx.diagnostics["walls_split"]
+
+
+def _reaction_mass(structure, net, mesh_size=0.08):
+    res = solve_shell(structure, [parse_support(structure.mesh, "corners:pinned", corners=net.corner_vertices)],
+                      Loads(), mesh_size=mesh_size)
+    assert res.equilibrium_error < 1e-10
+    return res.reaction_total[2] / G_ACC, res
+
+
+def test_analysed_mass_is_the_bill_of_materials(dome_boxes):
+    # the reactions of the solved model carry all of the dead load: panels and walls (holes
+    # smeared) and the joints spread along their axes, equal to the bill's total to round-off
+    from hexfem.fabrication import bill_of_materials
+
+    net, fab, bx = dome_boxes
+    bill = bill_of_materials(fab)["total_mass_kg"]
+    mass, _ = _reaction_mass(bx.structure, net)
+    assert mass == pytest.approx(bill, rel=1e-12)
+    assert bx.masses["analysed"] == pytest.approx(bill, rel=1e-12) and bx.structure.mass_kg == pytest.approx(bill, rel=1e-12)
+
+
+def test_two_plies_add_the_second_wall_of_every_interior_edge_and_joint_mass_overrides():
+    from hexfem.fabrication import bill_of_materials
+    from hexfem.fem.boxes import panel_boxes
+
+    net, fab = _fabrication()
+    bill = bill_of_materials(fab)
+    w = fab.parts.walls
+    interior = fab.mesh.edge_face_count == 2
+    second = float(w.volume[interior].sum()) * PLY.density  # the bill's own wall volumes, net of holes
+    bx = panel_boxes(fab, wall_plies=2)
+    mass, _ = _reaction_mass(bx.structure, net)
+    assert mass == pytest.approx(bill["total_mass_kg"] + second, rel=1e-12)
+    assert set(np.round(bx.wall_thickness[interior], 9)) == {0.02} and set(np.round(bx.wall_thickness[~interior], 9)) == {0.01}
+    # 0.5 kg per joint instead of the printed ones
+    bx = panel_boxes(fab, joint_mass=0.5)
+    joints = next(r for r in bill["parts"] if r["part"] == "joint")
+    mass, _ = _reaction_mass(bx.structure, net)
+    assert mass == pytest.approx(bill["total_mass_kg"] - joints["mass_kg"] + 0.5 * joints["count"], rel=1e-12)
+
+
+def test_joint_mass_lies_on_the_axis_nodes(dome_boxes):
+    # the difference of the load vectors with and without the joints' mass: the weight of each
+    # joint, on the nodes of its axis only, summing to m g per axis
+    from dataclasses import replace
+
+    from hexfem.fem.meshing import mesh_parts
+    from hexfem.fem.shell import shell_operator
+
+    net, fab, bx = dome_boxes
+    st = bx.structure
+    bare = replace(st, line_mass_segments=np.zeros((0, 2, 3)), line_mass_kg=np.zeros(0))
+    surface = mesh_parts(st.mesh, mesh_size=0.02, element="quad")
+    df = (shell_operator(st, surface).load_vector(Loads()) - shell_operator(bare, surface).load_vector(Loads()))
+    df = df.reshape(-1, 6)
+    assert np.allclose(df[:, [0, 1, 3, 4, 5]], 0.0)
+    top, bottom = st.mesh.vertices[: net.mesh.n_vertices], st.mesh.vertices[bx.axis_bottom]
+    x = surface.nodes
+    for v in range(net.mesh.n_vertices):
+        a, b = top[v], bottom[v]
+        s = np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+        on = np.linalg.norm(x - a - s[:, None] * (b - a), axis=1) < 1e-9
+        assert on.sum() >= 3  # the axis is meshed (0.06 m at 0.02 m)
+        assert df[on, 2].sum() == pytest.approx(-bx.joint_mass_kg[v] * G_ACC, rel=1e-12)
+        assert np.all(df[on, 2] < 0)
+    assert -df[:, 2].sum() == pytest.approx(bx.masses["joints"] * G_ACC, rel=1e-12)
+
+
+def test_shell_and_solid_agree_on_boxes(dome_boxes):
+    # within the shell's own model error (t / w)^2 of the thickest part (hexfem.fem.accuracy)
+    from hexfem.fem.accuracy.choice import choose_model
+
+    net, fab, bx = dome_boxes
+    st = bx.structure
+    sup = [parse_support(fab.mesh, "corner-edges:clamped", corners=net.corner_vertices)]
+    shell = solve_shell(st, sup, Loads(), mesh_size=0.03)
+    solid = solve_solid(st, sup, Loads(), mesh_size=0.03)
+    err = choose_model(st, tol=0.02).shell_model_error
+    # measured: solid / shell - 1 = -1.7 % (model error 3.5 %)
+    assert abs(solid.max_displacement / shell.max_displacement - 1) < err
+    # all the dead load in both: the solid's mitred folds of three walls at an axis add
+    # a few parts per million of volume (measured +2.8e-6)
+    assert solid.applied[2] == pytest.approx(-st.self_weight_n(), rel=1e-5)
+    assert solid.equilibrium_error < 1e-8 and shell.equilibrium_error < 1e-10
+    # the per part kind figures cover every element and give the model's largest values
+    for res in (shell, solid):
+        kinds = res.by_part_kind()
+        assert set(kinds) == {"panel", "wall"}
+        assert sum(k["elements"] for k in kinds.values()) == res.elements
+        assert max(k["max_von_mises_pa"] for k in kinds.values()) == pytest.approx(res.von_mises_max, rel=1e-12)
+        assert max(k["max_displacement_m"] for k in kinds.values()) == pytest.approx(res.max_displacement, rel=1e-12)
+        assert max(k["max_utilisation"] for k in kinds.values()) == pytest.approx(res.utilisation_max, rel=1e-12)
+
+
+def test_cli_analyze_walls(tmp_path):
+    # `hexfem analyze --walls H` fabricates the boxes as `hexfem fabricate` does and reports
+    # the analysed mass (the bill's), per part kind figures and the part kind of every cell
+    import json
+    import warnings
+
+    import meshio
+
+    from hexfem.errors import GeometryWarning
+    from hexfem.fabrication import bill_of_materials, fabricate
+    from hexfem.fem.cases import planar_dome
+    from hexfem.materials import get_material
+    from hexfem.net.io import write_obj
+    from pipeline.cli import main
+
+    net, mesh = planar_dome(6, side=2.0, rise=0.4)
+    path = tmp_path / "dome.obj"
+    write_obj(path, mesh)
+    path.with_suffix(".json").write_text(json.dumps({"corner_vertices": net.corner_vertices.tolist()}))
+    out = tmp_path / "res"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        rc = main(["analyze", str(path), "-o", str(out), "--walls", "0.06", "--wall-thickness", "0.01",
+                   "--supports", "corner-edges:clamped", "--mesh-size", "0.08", "-q"])
+        ply = get_material("plywood")
+        fab = fabricate(mesh, wall_height=0.06, wall_thickness=0.01, panel_material=ply, wall_material=ply)
+    assert rc == 0
+    data = json.loads((out / "results.json").read_text())
+    bill = bill_of_materials(fab)["total_mass_kg"]
+    assert data["analysed_mass_kg"] == pytest.approx(bill, rel=1e-12)
+    assert data["reaction_total_n"][2] == pytest.approx(bill * G_ACC, rel=1e-10)
+    assert set(data["by_part_kind"]) == {"panel", "wall"}
+    assert data["boxes"]["walls"] == mesh.n_edges and data["boxes"]["masses_kg"]["bill"] == pytest.approx(bill)
+    cells = meshio.read(out / "results.vtu").cell_data["part_kind"][0]
+    assert set(np.unique(cells)) == {PART_PANEL, PART_WALL}
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--wall-thickness", "0.01"], "--wall-thickness needs --walls"),
+    (["--joint-mass", "1"], "--joint-mass needs --walls"),
+    (["--walls", "0"], "--walls"),
+    (["--walls", "0.1", "--wall-plies", "3"], "--wall-plies"),
+])
+def test_cli_analyze_walls_bad_input(tmp_path, capsys, argv, message):
+    from hexfem.fem.cases import planar_dome
+    from hexfem.net.io import write_obj
+    from pipeline.cli import main
+
+    path = tmp_path / "dome.obj"
+    write_obj(path, planar_dome(6, side=2.0, rise=0.4)[1])
+    try:
+        rc = main(["analyze", str(path), "-o", str(tmp_path / "o"), *argv])
+    except SystemExit as exc:  # argparse's own checks
+        rc = int(exc.code)
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "o").exists()

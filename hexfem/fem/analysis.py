@@ -211,7 +211,8 @@ def analyze(
             "faces": mesh.n_faces,
             "vertices": mesh.n_vertices,
             "area_m2": float(mesh.face_areas.sum()),
-            "mass_kg": float(np.sum(mesh.face_areas * structure.thickness * structure.density)),
+            "mass_kg": structure.mass_kg,
+            "lumped_mass_kg": float(structure.line_mass_kg.sum()),
             "self_weight_n": structure.self_weight_n(),
             "thickness_m": [float(structure.thickness.min()), float(structure.thickness.max())],
             "materials": [m.to_dict() if hasattr(m, "to_dict") else str(m) for m in structure.materials],
@@ -224,7 +225,9 @@ def analyze(
         },
         "supports": [{"label": s.label, "fixed": [bool(v) for v in s.fixed]} for s in supports],
     })
+    summary["analysed_mass_kg"] = structure.mass_kg
     if targeted is not None:
+        _kinds_outside_discs(summary["by_part_kind"], res, targeted.singular)
         summary.update(targeted.summary())
         summary["pilot"] = dict(targeted.pilot)
         summary["time_s"] = timings | {"sequence": targeted.time_s}
@@ -236,6 +239,24 @@ def analyze(
         res.model, defl, ratio, limit, res.von_mises_max / 1e6, res.utilisation_max, eq,
     )
     return Analysis(result=res, summary=summary, targeted=targeted)
+
+
+def _kinds_outside_discs(by_kind: dict, res: FemResult, singular) -> None:
+    """Add to every part kind its largest nodal von Mises stress outside the excluded discs."""
+    from .adapt import von_mises_nodal
+    from .results import PART_KIND_NAMES
+
+    kind = res.cell_data.get("part_kind")
+    if kind is None or not by_kind:
+        return
+    vm = von_mises_nodal(res)
+    outside = singular.distance(res.points) > singular.radius
+    conn = np.concatenate([np.asarray(c).reshape(len(c), -1) for c in res.cells.values()])
+    for k, name in enumerate(PART_KIND_NAMES):
+        if name in by_kind:
+            nodes = np.unique(conn[np.asarray(kind) == k])
+            nodes = nodes[outside[nodes]]
+            by_kind[name]["max_von_mises_outside_discs_pa"] = float(vm[nodes].max()) if nodes.size else None
 
 
 def _positive(name, value) -> float:

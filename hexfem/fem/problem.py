@@ -54,6 +54,11 @@ class Structure:
     materials : tuple of hexfem.materials.Material
     kind : (F,) int
         PART_PANEL (0) or PART_WALL (1).
+    line_mass_segments : (k, 2, 3)
+        Lines carrying lumped masses (the printed joints on their node axes), in m.
+    line_mass_kg : (k,)
+        Mass in kg spread uniformly along each of those lines: part of the self-weight, no
+        stiffness (see :mod:`hexfem.fem.boxes`).
     """
 
     mesh: PolyMesh
@@ -61,6 +66,8 @@ class Structure:
     material: np.ndarray
     materials: tuple
     kind: np.ndarray
+    line_mass_segments: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
+    line_mass_kg: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
         f = self.mesh.n_faces
@@ -76,7 +83,16 @@ class Structure:
         m = np.broadcast_to(np.asarray(self.material, dtype=np.int64), (f,)).copy()
         if m.size and (m.min() < 0 or m.max() >= len(self.materials)):
             raise InputError(f"material index out of range 0 .. {len(self.materials) - 1}")
-        for name, arr in (("thickness", t), ("material", m), ("kind", k)):
+        seg = np.asarray(self.line_mass_segments, dtype=float).reshape(-1, 2, 3).copy()
+        kg = np.asarray(self.line_mass_kg, dtype=float).reshape(-1).copy()
+        if len(kg) != len(seg):
+            raise InputError(f"line_mass_kg has {len(kg)} masses for {len(seg)} line_mass_segments")
+        if not (np.all(np.isfinite(seg)) and np.all(np.isfinite(kg))) or np.any(kg < 0):
+            raise InputError("lumped line masses must be finite, with masses >= 0 kg")
+        if len(seg) and np.any(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1) <= 0):
+            raise InputError("a lumped line mass lies on a segment of zero length")
+        for name, arr in (("thickness", t), ("material", m), ("kind", k),
+                          ("line_mass_segments", seg), ("line_mass_kg", kg)):
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
@@ -90,9 +106,19 @@ class Structure:
         """(F,) density of every face in kg/m^3."""
         return np.array([self.materials[i].density for i in self.material])
 
+    @property
+    def parts_mass_kg(self) -> float:
+        """Mass of the plates in kg: sum of area x thickness x density."""
+        return float(np.sum(self.mesh.face_areas * self.thickness * self.density))
+
+    @property
+    def mass_kg(self) -> float:
+        """All of the analysed mass in kg: the plates and the lumped line masses."""
+        return self.parts_mass_kg + float(self.line_mass_kg.sum())
+
     def self_weight_n(self, g: float = GRAVITY) -> float:
-        """Total self-weight in N: sum of area x thickness x density x g."""
-        return float(np.sum(self.mesh.face_areas * self.thickness * self.density) * g)
+        """Total self-weight in N: (sum of area x thickness x density + lumped masses) x g."""
+        return self.mass_kg * g
 
 
 @dataclass(frozen=True, eq=False)

@@ -6,7 +6,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["FemResult"]
+__all__ = ["FemResult", "PART_KIND_NAMES"]
+
+#: Names of the part kinds of ``cell_data['part_kind']`` (hexfem.fem.problem PART_PANEL, PART_WALL).
+PART_KIND_NAMES = ("panel", "wall")
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,6 +89,34 @@ class FemResult:
         nodes = np.argmin(d, axis=1)
         return self.points[nodes], self.displacement[nodes]
 
+    def by_part_kind(self) -> dict:
+        """Per part kind present ('panel', 'wall'): the largest figures in its elements.
+
+        ``max_displacement_m`` over the nodes of the kind's elements, ``max_von_mises_pa`` and
+        ``max_utilisation`` over its elements (cell fields 'von_mises_max_pa' and
+        'utilisation_max' where the model gives them, else 'von_mises_max_pa' /
+        'utilisation'), and its element count. Empty without a 'part_kind' cell field.
+        """
+        kind = self.cell_data.get("part_kind")
+        if kind is None or not len(self.cells):
+            return {}
+        kind = np.asarray(kind)
+        conn = np.concatenate([np.asarray(c).reshape(len(c), -1) for c in self.cells.values()])
+        vm = np.asarray(self.cell_data.get("von_mises_max_pa", np.zeros(len(kind))))
+        util = np.asarray(self.cell_data.get("utilisation_max", self.cell_data.get("utilisation", np.zeros(len(kind)))))
+        u = np.linalg.norm(self.displacement, axis=1)
+        out = {}
+        for k in np.unique(kind):
+            sel = kind == k
+            name = PART_KIND_NAMES[int(k)] if 0 <= int(k) < len(PART_KIND_NAMES) else str(int(k))
+            out[name] = {
+                "elements": int(sel.sum()),
+                "max_displacement_m": float(u[np.unique(conn[sel])].max()),
+                "max_von_mises_pa": float(vm[sel].max()),
+                "max_utilisation": float(util[sel].max()),
+            }
+        return out
+
     def summary(self) -> dict:
         """JSON-ready figures (the keys of results.json)."""
         return {
@@ -100,6 +131,7 @@ class FemResult:
             "elements": self.elements,
             "time_s": dict(self.timings),
             "solver": dict(self.solver),
+            "by_part_kind": self.by_part_kind(),
         }
 
     def write_vtu(self, path) -> None:

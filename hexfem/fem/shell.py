@@ -32,6 +32,7 @@ import scipy.sparse as sp
 
 from ..errors import GeometryWarning, InputError
 from .meshing import SurfaceMesh, mesh_parts, part_frames, point_load_nodes
+from .lumped import line_mass_forces, self_weight_applies
 from .recovery import patch_recovery
 from .problem import PART_PANEL, Loads, Structure, Support
 from .results import FemResult
@@ -371,20 +372,32 @@ class ShellOperator:
             pts = np.asarray(loads.point_loads, float)
             idx = point_load_nodes(self.surface.nodes, self.conn, pts[:, :3])
             np.add.at(f[:, :3], idx, pts[:, 3:6])
+        f[:, :3] += self._lumped_forces(loads)
         return f.ravel()
+
+    def _lumped_forces(self, loads) -> np.ndarray:
+        """(P, 3) the weight of the structure's lumped line masses (joints), with the self-weight."""
+        st = self.structure
+        if not (len(st.line_mass_kg) and self_weight_applies(loads)):
+            return np.zeros((self.n_nodes, 3))
+        lo, hi = st.mesh.bounding_box
+        tol = 1e-6 * (float(np.max(hi - lo)) or 1.0)
+        return line_mass_forces(self.surface.nodes, st.line_mass_segments, st.line_mass_kg,
+                                loads.gravity, tol=tol)
 
     def applied_total(self, loads: Loads) -> np.ndarray:
         """(3,) total applied force in N from the structure's geometry (not from the mesh)."""
         mesh = self.structure.mesh
         total = np.zeros(3)
         if loads.self_weight:
-            mass = float(np.sum(mesh.face_areas * self.structure.thickness * self.structure.density))
-            total += mass * np.asarray(loads.gravity, float)
+            total += self.structure.parts_mass_kg * np.asarray(loads.gravity, float)
         if loads.pressure:
             panel = self.structure.kind == PART_PANEL
             total -= loads.pressure * (mesh.face_vector_areas[panel]).sum(axis=0)
         if len(loads.point_loads):
             total += np.asarray(loads.point_loads, float)[:, 3:6].sum(axis=0)
+        if self_weight_applies(loads):
+            total += float(self.structure.line_mass_kg.sum()) * np.asarray(loads.gravity, float)
         return total
 
     # ------------------------------------------------------------------ stresses
@@ -548,8 +561,10 @@ def solve_shell(
         'von_mises_bottom_pa', 'principal_top_pa', 'principal_bottom_pa' (in-plane
         sigma_1 >= sigma_2), 'stress_top_pa', 'stress_bottom_pa' (global tensors, Voigt
         xx yy zz xy yz xz), 'utilisation', 'reaction_moment' (N m); cell_data: 'part',
-        'thickness_m', 'von_mises_top_pa', 'von_mises_bottom_pa', 'utilisation' (largest over
-        the element's Gauss points).
+        'part_kind' (0 panel, 1 wall), 'thickness_m', 'von_mises_top_pa',
+        'von_mises_bottom_pa', 'utilisation' (largest over the element's Gauss points),
+        'von_mises_max_pa', 'utilisation_max' (largest over its Gauss points and its corners'
+        recovered values, both faces: their maximum is ``von_mises_max``).
     """
     timings: dict[str, float] = {}
     if not isinstance(structure, Structure):
@@ -626,6 +641,12 @@ def _assemble_result(op, st, U, r, applied, lin, timings, t0):
     util_node = np.zeros(P)
     vm_max_gauss = 0.0
     cell_vm = {}
+    # the recovered value of every element's corners in its own part (row of (node, part))
+    n_parts = op.structure.mesh.n_faces
+    pair_key = node * n_parts + part
+    order_k = np.argsort(pair_key)
+    corner_row = order_k[np.searchsorted(pair_key[order_k], op.conn * n_parts + op.part[:, None])]
+    cell_corner_vm = np.zeros(len(op.conn))
     for i, side in enumerate(("top", "bottom")):
         s_rec = rec[:, 3 * i : 3 * i + 3]
         vm = _von_mises(s_rec)
@@ -640,6 +661,7 @@ def _assemble_result(op, st, U, r, applied, lin, timings, t0):
         prin = np.zeros((P, 2))
         prin[node[pick]] = _principal(s_rec[pick])
         point_data[f"von_mises_{side}_pa"] = vm_node
+        cell_corner_vm = np.maximum(cell_corner_vm, vm[corner_row].max(axis=1))
         point_data[f"principal_{side}_pa"] = prin
         point_data[f"stress_{side}_pa"] = tensor
         u_side = np.zeros(P)
@@ -652,12 +674,16 @@ def _assemble_result(op, st, U, r, applied, lin, timings, t0):
     cell_util = np.maximum(cell_vm["top"], cell_vm["bottom"]) / strength_el
     vm_max = max(vm_max_gauss, float(max(point_data["von_mises_top_pa"].max(), point_data["von_mises_bottom_pa"].max())))
     util_max = max(float(cell_util.max()), float(util_node.max()))
+    cell_vm_max = np.maximum(np.maximum(cell_vm["top"], cell_vm["bottom"]), cell_corner_vm)
     cell_data = {
         "part": op.part.copy(),
+        "part_kind": op.structure.kind[op.part],
         "thickness_m": op.t.copy(),
         "von_mises_top_pa": cell_vm["top"],
         "von_mises_bottom_pa": cell_vm["bottom"],
         "utilisation": cell_util,
+        "von_mises_max_pa": cell_vm_max,
+        "utilisation_max": cell_vm_max / strength_el,
     }
     timings["post"] = time.perf_counter() - t0
     return FemResult(

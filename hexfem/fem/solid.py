@@ -16,6 +16,7 @@ import scipy.sparse as sp
 
 from .. import linalg
 from ..errors import InputError, SingularSystemError
+from .lumped import line_mass_forces, self_weight_applies
 from .problem import PART_PANEL, Loads, Structure, Support
 from .results import FemResult
 from .solid_mesh import ThinSolidMesh, thin_solid_mesh
@@ -483,6 +484,24 @@ def _line_weights(nodes: SolidNodes, ids: np.ndarray) -> np.ndarray:
     return w
 
 
+def _lumped_forces(structure: Structure, nodes: SolidNodes, gravity, *, tol: float) -> np.ndarray:
+    """(P, 3) weight of the lumped line masses on the nodes of the mid-surface along each line.
+
+    The lines (node axes) run along edges of the mid-surface; the nodes at the mid-surface
+    (zeta = 0: the middle nodes of the through-thickness lines and the quadratic nodes between
+    them) that lie on a line carry its mass, one node per point where junction copies of a
+    point coincide (the ties pass a slave copy's share to its masters anyway).
+    """
+    mid = np.flatnonzero(np.abs(nodes.zeta) < 1e-9)
+    key = np.round(nodes.points[mid] / tol).astype(np.int64)
+    _, first = np.unique(key, axis=0, return_index=True)
+    ids = mid[np.sort(first)]
+    f = np.zeros((len(nodes.points), 3))
+    f[ids] = line_mass_forces(nodes.points[ids], structure.line_mass_segments, structure.line_mass_kg,
+                              gravity, tol=tol)
+    return f
+
+
 def _as_supports(supports) -> list:
     if isinstance(supports, Support):
         return [supports]
@@ -520,7 +539,8 @@ def solve_solid(
     supports : Support or sequence of Support
         See :func:`support_constraints` for how a selector acts through the thickness.
     loads : Loads
-        Self-weight (density x gravity per element), pressure on the top (+normal) face of
+        Self-weight (density x gravity per element, and the structure's lumped line masses
+        on the mid-surface nodes along their lines), pressure on the top (+normal) face of
         every panel acting against the normal, point loads spread over the through-thickness
         line of the mid-surface node nearest the given point (consistent weights).
     mesh_size : float
@@ -542,7 +562,7 @@ def solve_solid(
         'von_mises_max_pa' (largest at the element's corners), 'von_mises_top_pa' /
         'von_mises_bottom_pa' (largest at the top / bottom corners of the element's column of
         prisms: the extreme fibres), 'utilisation' (corner maximum / strength), 'part',
-        'kind', 'thickness_m', 'layer'. ``von_mises_max`` and ``utilisation_max`` are the
+        'kind' and 'part_kind' (0 panel, 1 wall), 'thickness_m', 'layer'. ``von_mises_max`` and ``utilisation_max`` are the
         largest corner values. solver: name, relative_residual, backward_error,
         refinement_steps, element, layers, constrained_dofs, oblique_nodes, tied_nodes.
     """
@@ -616,6 +636,8 @@ def solve_solid(
             d = np.linalg.norm(nodes.proj - solid.mid.points[m_node], axis=1)
             ids = np.flatnonzero(d <= 1e-9 * size)
             f[ids] += _line_weights(nodes, ids)[:, None] * loads.point_loads[k, 3:][None, :]
+    if len(structure.line_mass_kg) and self_weight_applies(loads):
+        f += _lumped_forces(structure, nodes, loads.gravity, tol=1e-6 * size)
     f = f.ravel()
     applied = f.reshape(-1, 3).sum(axis=0)
     timings["assemble"] = time.perf_counter() - t0
@@ -758,6 +780,7 @@ def solve_solid(
             "utilisation": util,
             "part": solid.tet_part,
             "kind": structure.kind[solid.tet_part],
+            "part_kind": structure.kind[solid.tet_part],
             "thickness_m": structure.thickness[solid.tet_part],
             "layer": solid.tet_layer,
         },

@@ -18,6 +18,7 @@ from ..common import (
     add_output,
     add_quiet,
     json_text,
+    nonnegative_float,
     positive_float,
     positive_int,
     require_output_dir,
@@ -37,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "analyze",
         help="FEM check of a planar-panel mesh under self-weight, pressure and point loads",
         description="Linear-elastic check of every face of IN as a plate of the given "
-        "thickness: flat MITC4 shells (--model shell) or quadratic tetrahedra through the "
+        "thickness (with --walls: of the panel boxes, panels, walls and joints): flat MITC4 "
+        "shells (--model shell) or quadratic tetrahedra through the "
         "thickness (--model solid). Writes DIR/results.json (figures) and DIR/results.vtu "
         "(fields, for ParaView).",
     )
@@ -59,6 +61,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="load (repeatable, summed): 'self-weight', 'pressure:PA' (against the "
                    "panel normal) or 'point:X,Y,Z,FX,FY,FZ' (N at the nearest node); "
                    "default self-weight")
+    p.add_argument("--walls", type=positive_float, metavar="H",
+                   help="analyse the panel boxes: a wall of height H (m) on every edge along the node "
+                   "axes and the joints' mass on the axes, built as `hexfem fabricate` builds them "
+                   "(default: the panels alone)")
+    p.add_argument("--wall-thickness", type=positive_float, metavar="T",
+                   help="with --walls: wall thickness in m (default the panel thickness)")
+    p.add_argument("--wall-plies", type=int, choices=(1, 2), default=None, metavar="N",
+                   help="with --walls: 1 (default) one wall per edge, as the bill of materials counts "
+                   "it; 2 each panel box its own wall, interior walls of twice the thickness")
+    p.add_argument("--joint-mass", type=nonnegative_float, metavar="KG",
+                   help="with --walls: mass in kg lumped on every joint's axis (default the bill's "
+                   "printed joints, petg)")
     p.add_argument("--model", choices=("shell", "solid", "auto"), default=None,
                    help="FE model (default shell; with --tol default auto: shell for thin panels, "
                    "solid where the thickness needs it)")
@@ -135,6 +149,17 @@ def _known_corners(path: Path, n_vertices: int):
     return corners
 
 
+def _panel_boxes(mesh, args, material):
+    """The panel boxes of the input net, fabricated as `hexfem fabricate` does (one code path)."""
+    from hexfem.fabrication import fabricate
+    from hexfem.fem.boxes import panel_boxes
+
+    fab = fabricate(mesh, panel_thickness=args.thickness, wall_height=args.walls,
+                    wall_thickness=args.wall_thickness or args.thickness,
+                    panel_material=material, wall_material=material)
+    return panel_boxes(fab, wall_plies=args.wall_plies or 1, joint_mass=args.joint_mass)
+
+
 def run(args: argparse.Namespace) -> int:
     from hexfem.fem import Structure, parse_loads, parse_support
     from hexfem.fem.analysis import analyze
@@ -143,7 +168,16 @@ def run(args: argparse.Namespace) -> int:
     src = Path(args.input)
     mesh = read_mesh(src)
     material = _material(args)
-    structure = Structure.panels(mesh, thickness=args.thickness, material=material)
+    boxes = None
+    if args.walls is None:
+        extra = [f for f, v in (("--wall-thickness", args.wall_thickness), ("--wall-plies", args.wall_plies),
+                                ("--joint-mass", args.joint_mass)) if v is not None]
+        if extra:
+            raise InputError(f"{extra[0]} needs --walls H (the wall height of the panel boxes)")
+        structure = Structure.panels(mesh, thickness=args.thickness, material=material)
+    else:
+        boxes = _panel_boxes(mesh, args, material)
+        structure = boxes.structure
     corners = _known_corners(src, mesh.n_vertices)
     specs = args.supports or [DEFAULT_SUPPORT]
     supports = [parse_support(mesh, s, corners=corners) for s in specs]
@@ -165,7 +199,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--order {args.order} is not allowed; use 1 or 2")
     if model == "solid" and args.tol is not None and args.order != 2:
         raise InputError(f"--order {args.order} is not allowed with --tol; accuracy-targeted solids use order 2")
-    log.info("analyze %s: %d faces, %s model, %s, %s %.4g m", src, mesh.n_faces, model,
+    log.info("analyze %s: %d faces%s, %s model, %s, %s %.4g m", src, mesh.n_faces,
+             f" + {mesh.n_edges} walls {args.walls:g} m" if boxes is not None else "", model,
              f"tol {args.tol:g}" if args.tol is not None else f"h = {h:.4g} m", material.name, args.thickness)
     result = analyze(
         structure, supports, loads, model=model, mesh_size=h, probes=probes,
@@ -176,8 +211,12 @@ def run(args: argparse.Namespace) -> int:
     )
     summary = dict(result.summary)
     summary["input"] = str(src)
+    if boxes is not None:
+        summary["boxes"] = boxes.summary()
     summary["options"] = {
         "thickness_m": args.thickness, "material": material.to_dict(), "supports": specs,
+        "walls_m": args.walls, "wall_thickness_m": args.wall_thickness, "wall_plies": args.wall_plies,
+        "joint_mass_kg": args.joint_mass,
         "loads": args.load or ["self-weight"], "model": model, "mesh_size_m": h,
         "order": args.order, "layers": args.layers, "span_limit_ratio": args.span_limit, "span_m": args.span,
         "solver": args.solver, "tol": args.tol, "stress_tol": args.stress_tol, "refine": args.refine,
@@ -196,8 +235,9 @@ def run(args: argparse.Namespace) -> int:
                  e["max_von_mises_rel"], e["tols"]["max_von_mises"],
                  "met" if e["tol_met"] else "NOT met", s["chosen"]["mesh_size_m"])
     log.info(
-        "%s: %d DOFs; max deflection %.3g mm (%s span/%g), utilisation %.3f, equilibrium %.1e -> %s",
-        s["model"], s["dofs"], 1e3 * s["max_deflection_m"], "within" if s["deflection_ok"] else "EXCEEDS",
+        "%s: %d DOFs, %.4g kg; max deflection %.3g mm (%s span/%g), utilisation %.3f, equilibrium %.1e -> %s",
+        s["model"], s["dofs"], s["analysed_mass_kg"], 1e3 * s["max_deflection_m"],
+        "within" if s["deflection_ok"] else "EXCEEDS",
         s["span_limit_ratio"], s["max_utilisation"], s["equilibrium_error"], out,
     )
     return 0

@@ -1,0 +1,299 @@
+"""Panel boxes: the structure as built (panels, walls on the node axes, joints) as one Structure.
+
+A :class:`~hexfem.fabrication.stage.Fabrication` becomes the structure the FEM analyses:
+
+* **Panels**: every face of the net, thickness t_p, as in the panels-only model (the net is
+  the panels' mid-surface).
+* **Walls**: the quad ``v_i, v_j, v_j - h a_j, v_i - h a_i`` of every edge (the fabrication's
+  ``walls.corners``, hanging along the node axes a), thickness t_w, or 2 t_w on interior
+  edges with ``wall_plies=2`` (each panel box its own wall, the two bolted face to face).
+  A wall that is not planar (averaged vertex normals make walls twist) is split along a
+  diagonal into two planar triangles (a slight fold). Walls share their top edge with the
+  panels (T-junctions inside, L-junctions on the boundary) and, at every vertex whose walls
+  meet on one axis, the axis edge ``v_i, v_i - h a_i`` with each other: one conforming surface,
+  no boolean operation.
+* **Joints**: rigid (the walls at a vertex share the nodes of its axis); their mass is a line
+  mass along the axis (``Structure.line_mass_kg``), part of the self-weight.
+
+The masses are those of the bill of materials: the bolt and screw holes (not meshed) are
+smeared over their parts by a density factor net / gross volume per part kind, so that the
+analysed self-weight equals the bill's total mass (with ``wall_plies=2``: plus the second
+wall on every interior edge, which the bill does not count).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..arrays import readonly as _ro
+from ..errors import InputError
+from ..net.polymesh import PolyMesh
+from .problem import PART_PANEL, PART_WALL, Structure
+
+__all__ = ["WALL_PLIES", "PanelBoxes", "panel_boxes", "fabrication_walls"]
+
+log = logging.getLogger("hexfem")
+
+#: Allowed plies of an interior wall: 1 (one wall per edge, as the bill of materials counts
+#: it) or 2 (each panel box its own wall, the two bolted face to face act as one of 2 t_w).
+WALL_PLIES = (1, 2)
+#: A wall whose corners lie further than this share of its diagonal from its plane is split.
+PLANAR_WALL = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class PanelBoxes:
+    """The panel boxes of a fabrication as one :class:`Structure`, with where everything came from.
+
+    Attributes
+    ----------
+    structure : Structure
+        Faces ``0 .. F-1`` the panels (the net's faces, in order), then the walls
+        (kind PART_WALL); vertices ``0 .. N-1`` the net's, then the bottoms of the node axes.
+    net : PolyMesh
+        The panel net: supports and loads are given on it (its vertex ids and edges hold in
+        the structure).
+    wall_edge : (W,) int
+        The net edge of every wall face (face ``F + w``).
+    axis_bottom : (N,) int
+        The structure vertex at the bottom of every net vertex's node axis, shared by its
+        walls; -1 where the walls do not meet on one axis (or a vertex has none).
+    wall_thickness : (E,) float
+        The modelled thickness of every edge's wall in m (plies x t_w).
+    joint_mass_kg : (N,) float
+        The mass lumped on every vertex's axis (0 where no joint).
+    masses : dict
+        kg: 'panels', 'walls', 'joints', 'analysed' (their sum: the structure's mass) and
+        'bill' (the fabrication's total), 'bill_panels', 'bill_walls', 'bill_joints'.
+    diagnostics : dict
+        'wall_plies', 'walls_split' (twisted walls meshed as two triangles),
+        'wall_planarity_max_m', 'axes_shared' / 'axes_open' (vertices whose walls do / do not
+        meet on one axis), 'density_factor' per kind (net / gross volume: holes smeared),
+        'joint_mass' ('bill' or the kg per joint given), 'modelled' and 'not_modelled'
+        (sentences for the report).
+    """
+
+    structure: Structure
+    net: PolyMesh
+    wall_edge: np.ndarray
+    axis_bottom: np.ndarray
+    wall_thickness: np.ndarray
+    joint_mass_kg: np.ndarray
+    masses: dict = field(default_factory=dict)
+    diagnostics: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """JSON-ready figures (the ``boxes`` key of results.json)."""
+        d = dict(self.diagnostics)
+        return {
+            "panels": int(self.net.n_faces),
+            "walls": int(self.net.n_edges),
+            "wall_faces": int(len(self.wall_edge)),
+            "joints": int(np.count_nonzero(self.joint_mass_kg)),
+            "wall_thickness_m": sorted({float(t) for t in np.round(self.wall_thickness, 12)}),
+            "masses_kg": dict(self.masses),
+            **d,
+        }
+
+
+def fabrication_walls(fab):
+    """The fabrication's walls (``Fabrication.walls`` where it has them, else ``parts.walls``)."""
+    walls = getattr(fab, "walls", None)
+    return walls if walls is not None else fab.parts.walls
+
+
+def panel_boxes(fab, *, wall_plies: int = 1, joint_mass: float | None = None) -> PanelBoxes:
+    """The structure as built from a fabrication: panels, walls and joints (module docstring).
+
+    Parameters
+    ----------
+    fab : hexfem.fabrication.Fabrication
+        Its net (``fab.mesh``), panels, walls (``corners``, ``edges``, thickness, volume) and
+        joints; materials from ``fab.parts.materials``.
+    wall_plies : {1, 2}
+        Plies of an interior wall (boundary walls have one): 1, one wall per edge as the bill
+        of materials counts it; 2, each box its own wall (2 t_w), a second wall per interior
+        edge the bill does not have.
+    joint_mass : float, optional
+        Mass in kg lumped on every joint's axis (0: joints weightless); default the bill's
+        (printed volume x density of each joint).
+
+    Returns
+    -------
+    PanelBoxes
+    """
+    if isinstance(wall_plies, bool) or wall_plies not in WALL_PLIES:
+        raise InputError(f"wall_plies={wall_plies!r} is not allowed; use 1 (one wall per edge, as the bill "
+                         "counts it) or 2 (each panel box its own wall: 2 x wall thickness inside)")
+    if joint_mass is not None:
+        try:
+            joint_mass = float(joint_mass)
+        except (TypeError, ValueError):
+            raise InputError(f"joint_mass={joint_mass!r} must be a mass in kg") from None
+        if not (np.isfinite(joint_mass) and joint_mass >= 0):
+            raise InputError(f"joint_mass={joint_mass!r} is not allowed; give a mass >= 0 kg per joint")
+    net: PolyMesh = fab.mesh
+    walls = fabrication_walls(fab)
+    parts = fab.parts
+    mats = parts.materials
+    nv, nf = net.n_vertices, net.n_faces
+    edges = np.asarray(walls.edges, dtype=np.int64)
+    corners = np.asarray(walls.corners, dtype=float)
+    if edges.shape != (net.n_edges, 2) or not np.array_equal(np.sort(edges, axis=1), np.sort(net.edges, axis=1)):
+        raise InputError("the fabrication's walls do not match the edges of its net")
+    lo, hi = net.bounding_box
+    size = float(np.max(hi - lo)) or 1.0
+    tol = 1e-9 * size
+
+    # ---- node axes: one bottom vertex per net vertex where its walls agree on it
+    ends = np.concatenate([edges[:, 0], edges[:, 1]])  # wall end -> net vertex
+    bottoms = np.concatenate([corners[:, 3], corners[:, 2]])  # its bottom corner
+    ref = np.full((nv, 3), np.nan)
+    ref[ends[::-1]] = bottoms[::-1]  # the first wall's bottom of each vertex
+    spread = np.zeros(nv)
+    np.maximum.at(spread, ends, np.linalg.norm(bottoms - ref[ends], axis=1))
+    has = np.zeros(nv, dtype=bool)
+    has[ends] = True
+    shared = has & (spread <= tol)
+    axis_bottom = np.full(nv, -1, dtype=np.int64)
+    axis_bottom[shared] = nv + np.arange(int(shared.sum()))
+    verts = [np.asarray(net.vertices, float), ref[shared]]
+    n_next = nv + int(shared.sum())
+    end_vertex = np.where(shared[ends], axis_bottom[ends], -1)
+    open_ends = np.flatnonzero(end_vertex < 0)
+    end_vertex[open_ends] = n_next + np.arange(open_ends.size)  # walls not on a shared axis
+    verts.append(bottoms[open_ends])
+    vertices = np.concatenate(verts)
+    ne = len(edges)
+    bot_i, bot_j = end_vertex[:ne], end_vertex[ne:]
+
+    # ---- wall faces: planar quads, twisted walls as two triangles
+    diag = np.linalg.norm(corners[:, 2] - corners[:, 0], axis=1)
+    planarity = np.asarray(walls.planarity, dtype=float)
+    twisted = planarity > PLANAR_WALL * diag
+    faces = [list(f) for f in net.faces]
+    wall_edge = []
+    for e, (i, j) in enumerate(edges):
+        if twisted[e]:
+            faces += [[i, j, bot_j[e]], [i, bot_j[e], bot_i[e]]]
+            wall_edge += [e, e]
+        else:
+            faces.append([i, j, bot_j[e], bot_i[e]])
+            wall_edge.append(e)
+    wall_edge = np.asarray(wall_edge, dtype=np.int64)
+    mesh = PolyMesh.from_faces(vertices, faces)
+
+    # ---- thickness, plies, materials with the holes smeared
+    interior = net.edge_face_count[np.asarray(_edge_index(net, edges))] == 2
+    plies = np.where(interior, wall_plies, 1)
+    t_p, t_w = float(parts.panels.thickness), float(walls.thickness)
+    wall_t = plies * t_w
+    thickness = np.concatenate([np.full(nf, t_p), wall_t[wall_edge]])
+    kind = np.concatenate([np.full(nf, PART_PANEL), np.full(len(wall_edge), PART_WALL)])
+    areas = mesh.face_areas
+    gross_p = float(areas[:nf].sum() * t_p)
+    gross_w = float((areas[nf:] * thickness[nf:]).sum())
+    net_p = float(np.sum(parts.panels.volume))
+    net_w = float(np.sum(plies * np.asarray(walls.volume, float)))
+    factor = {"panel": net_p / gross_p, "wall": net_w / gross_w if gross_w > 0 else 1.0}
+    panel_mat = _net_of_holes(mats["panel"], factor["panel"], "panels")
+    wall_mat = _net_of_holes(mats["wall"], factor["wall"], "walls")
+    material = np.concatenate([np.zeros(nf, dtype=np.int64), np.ones(len(wall_edge), dtype=np.int64)])
+
+    # ---- joints: their mass along their axes
+    joints = parts.joints
+    jm = np.zeros(nv)
+    if joint_mass is None:
+        jm[np.asarray(joints.vertex, dtype=np.int64)] = np.asarray(joints.volume, float) * mats["joint"].density
+    else:
+        jm[np.asarray(joints.vertex, dtype=np.int64)] = joint_mass
+    seg, kg = [], []
+    for v in np.flatnonzero(jm > 0):
+        if axis_bottom[v] >= 0:
+            seg.append([vertices[v], vertices[axis_bottom[v]]])
+            kg.append(jm[v])
+        else:  # walls not meeting on one axis: the mass shared by their ends at v
+            mine = np.flatnonzero(ends == v)
+            for k in mine:
+                seg.append([vertices[v], vertices[end_vertex[k]]])
+                kg.append(jm[v] / mine.size)
+    structure = Structure(mesh, thickness, material, (panel_mat, wall_mat), kind,
+                          line_mass_segments=np.asarray(seg, float).reshape(-1, 2, 3),
+                          line_mass_kg=np.asarray(kg, float))
+    from ..fabrication import bill_of_materials
+
+    bill = bill_of_materials(fab)
+    by_part = {r["part"]: r["mass_kg"] for r in bill["parts"]}
+    masses = {
+        "panels": float(np.sum(areas[:nf] * thickness[:nf]) * panel_mat.density),
+        "walls": float(np.sum(areas[nf:] * thickness[nf:]) * wall_mat.density),
+        "joints": float(jm.sum()),
+    }
+    masses["analysed"] = masses["panels"] + masses["walls"] + masses["joints"]
+    masses |= {"bill": float(bill["total_mass_kg"]), "bill_panels": by_part.get("panel", 0.0),
+               "bill_walls": by_part.get("wall", 0.0), "bill_joints": by_part.get("joint", 0.0)}
+    modelled = (
+        f"The analysis models the panel boxes as built: {nf} panels ({fmt_mm(t_p)} mm) and "
+        f"{ne} walls ({fmt_mm(walls.height)} mm high along the node axes, "
+        + (f"{fmt_mm(t_w)} mm, one per edge as the bill of materials counts them" if wall_plies == 1 else
+           f"{fmt_mm(2 * t_w)} mm inside where two boxes' walls are bolted face to face, {fmt_mm(t_w)} mm "
+           "on the boundary")
+        + "), meshed as one conforming folded plate: panels and walls share the nodes of every edge, "
+        "the walls at a vertex those of its axis (the joints act as rigid). The joints' mass "
+        f"({masses['joints']:.3g} kg) is spread along their axes; the holes' volume is smeared "
+        f"over the parts, so the analysed mass is {masses['analysed']:.4g} kg "
+        + ("(the bill of materials)." if wall_plies == 1 else
+           f"(the bill's {masses['bill']:.4g} kg plus the second wall of every interior edge).")
+    )
+    not_modelled = (
+        "Not modelled: the bolts and screws (panels, walls and joints act as glued along their "
+        "edges), the joints' own stiffness and stresses, the holes' stress concentrations (see the "
+        "joint sub-model), the panels' offset from the net by half their thickness (the section is "
+        "modelled t_p / 2 shallower than built) and any gap between walls that do not meet on one axis."
+    )
+    diagnostics = {
+        "wall_plies": int(wall_plies),
+        "walls_split": int(twisted.sum()),
+        "wall_planarity_max_m": float(planarity.max()) if planarity.size else 0.0,
+        "axes_shared": int(shared.sum()),
+        "axes_open": int((has & ~shared).sum()),
+        "density_factor": factor,
+        "joint_mass": "bill" if joint_mass is None else float(joint_mass),
+        "modelled": modelled,
+        "not_modelled": not_modelled,
+    }
+    if diagnostics["axes_open"]:
+        log.warning("panel boxes: the walls of %d vertices do not meet on one axis; they share the "
+                    "vertex only", diagnostics["axes_open"])
+    log.info("panel boxes: %d panels, %d walls (%d split into triangles), %d shared axes; "
+             "analysed mass %.4g kg (bill %.4g kg)", nf, ne, diagnostics["walls_split"],
+             diagnostics["axes_shared"], masses["analysed"], masses["bill"])
+    return PanelBoxes(
+        structure=structure, net=net, wall_edge=_ro(wall_edge), axis_bottom=_ro(axis_bottom),
+        wall_thickness=_ro(wall_t.astype(float)), joint_mass_kg=_ro(jm), masses=masses,
+        diagnostics=diagnostics,
+    )
+
+
+def fmt_mm(x: float) -> str:
+    return f"{1e3 * float(x):.3g}"
+
+
+def _edge_index(net: PolyMesh, edges: np.ndarray) -> np.ndarray:
+    """Index in ``net.edges`` of every (i, j) row of ``edges`` (either direction)."""
+    key = np.sort(net.edges, axis=1) @ np.array([net.n_vertices, 1])
+    order = np.argsort(key)
+    want = np.sort(edges, axis=1) @ np.array([net.n_vertices, 1])
+    return order[np.searchsorted(key[order], want)]
+
+
+def _net_of_holes(mat, factor: float, what: str):
+    """``mat`` with its density times ``factor`` (the holes' volume smeared over the parts)."""
+    if abs(factor - 1.0) <= 1e-15:
+        return mat
+    note = f"density x {factor:.6f}: the holes' volume smeared over the {what}"
+    return mat.with_(density=mat.density * factor,
+                     description=f"{mat.description}; {note}" if mat.description else note)

@@ -1,0 +1,73 @@
+"""Lumped line masses (joints on their node axes) as nodal forces of the self-weight."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["line_mass_weights", "line_mass_forces", "self_weight_applies"]
+
+
+def self_weight_applies(loads) -> bool:
+    """Whether ``loads`` include the self-weight (and with it the lumped masses)."""
+    return bool(getattr(loads, "self_weight", False))
+
+
+def line_mass_weights(points: np.ndarray, segments: np.ndarray, *, tol: float) -> list:
+    """Per segment, the nodes on it and the share of its mass each carries.
+
+    The mass of a segment is spread uniformly along it: the nodes within ``tol`` of the
+    segment, sorted along it, carry the half-lengths of their neighbouring intervals (the
+    consistent load of a uniform line load on linear elements), so the shares sum to one.
+
+    Parameters
+    ----------
+    points : (P, 3)
+        Candidate nodes in m.
+    segments : (k, 2, 3)
+    tol : float
+        Distance in m within which a node lies on a segment.
+
+    Returns
+    -------
+    list of (ids (n,), shares (n,))
+    """
+    points = np.asarray(points, dtype=float)
+    out = []
+    for a, b in np.asarray(segments, dtype=float).reshape(-1, 2, 3):
+        ab = b - a
+        length2 = float(ab @ ab)
+        t = (points - a) @ ab / length2
+        on = (t >= -tol / np.sqrt(length2)) & (t <= 1 + tol / np.sqrt(length2))
+        on &= np.linalg.norm(points - (a + np.clip(t, 0, 1)[:, None] * ab), axis=1) <= tol
+        ids = np.flatnonzero(on)
+        if ids.size < 2:
+            raise InputError(
+                f"the lumped mass on the line {a.round(6).tolist()} - {b.round(6).tolist()} m meets "
+                f"{ids.size} node(s) of the mesh; it must run along element edges"
+            )
+        ts = np.clip(t[ids], 0.0, 1.0)
+        order = np.argsort(ts)
+        ids, ts = ids[order], ts[order]
+        if ts[0] > 1e-6 or ts[-1] < 1 - 1e-6:
+            raise InputError(
+                f"the lumped mass on the line {a.round(6).tolist()} - {b.round(6).tolist()} m does not "
+                "end at nodes of the mesh; it must run along element edges"
+            )
+        gaps = np.diff(ts)
+        share = np.zeros(ids.size)
+        share[:-1] += gaps / 2
+        share[1:] += gaps / 2
+        out.append((ids, share / share.sum()))
+    return out
+
+
+def line_mass_forces(points: np.ndarray, segments: np.ndarray, kg: np.ndarray, gravity, *,
+                     tol: float) -> np.ndarray:
+    """(P, 3) nodal forces in N of masses ``kg`` (k,) spread along ``segments`` under ``gravity``."""
+    f = np.zeros((len(points), 3))
+    g = np.asarray(gravity, dtype=float)
+    for (ids, share), m in zip(line_mass_weights(points, segments, tol=tol), np.asarray(kg, float)):
+        np.add.at(f, ids, (m * share)[:, None] * g[None, :])
+    return f
