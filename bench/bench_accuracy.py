@@ -7,8 +7,8 @@ order 1) on gmsh quads, quadratic tetrahedra (TetP2, one prism layer) and linear
 (TetP1, two layers, locking), at a/t = 20 and 100. Error = |value / closed form - 1|.
 
 The default pavilion (pipeline/scenes/pavilion.toml run through grid, form finding and
-planarization; its panels, material, supports and loads as the scene's analysis stage builds
-them): shell on uniform meshes, the shell sequence of the accuracy-targeted analysis (graded
+planarization; its panels alone (analysis.walls = false; the panel boxes: bench_boxes.py),
+material, supports and loads as the scene's analysis stage builds them): shell on uniform meshes, the shell sequence of the accuracy-targeted analysis (graded
 size field), and TetP2 solids. No closed form: the error
 of each model is taken against its own Richardson extrapolation (the discretisation error
 ``--tol`` controls); quantities as in hexfem.fem.accuracy (largest displacement, largest
@@ -145,7 +145,9 @@ def scene_problem():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the planarized net's non-convex panels are reported by the scene
         run = run_stages(stages, scene, cache_dir=None, progress=lambda msg: None)
-    p = _fem_params(scene)
+    # the panels alone (analysis.walls = false): the panel boxes have their own benchmark,
+    # bench_boxes.py
+    p = _fem_params(scene.replace("analysis.walls", False))
     st, sup, loads = fem_problem(p, run.outputs["grid"], run.outputs["planarize"].mesh)
     return run.outputs["planarize"].mesh, st, sup, loads, list(p["supports"])
 

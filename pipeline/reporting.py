@@ -194,17 +194,42 @@ def _fem_section(run: Run, out: Path, view_size) -> Section:
     if "utilisation" in res.point_data:
         plots.append(("fig_fem_utilisation.png", res.point_data["utilisation"], "utilisation",
                       "Utilisation (stress / design strength)", "plan", False))
+    boxes = s.get("boxes")
+    if boxes is not None:
+        # the walls hang under the panels: seen from below, coloured by the larger face stress
+        from hexfem.fem.adapt import von_mises_nodal
+
+        plots.append(("fig_fem_von_mises_below.png", von_mises_nodal(res) / 1e6, "von Mises [MPa]",
+                      "von Mises stress, panels and walls seen from below", "below", False))
+    # the colour range of the stress maps: up to the largest stress outside the discs around
+    # singular points where the analysis excludes them (the peaks there would darken the rest)
+    stress_clim = (0.0, _stress_outside(s) / 1e6) if "error_estimate" in s else None
     # the resultant of the applied load, drawn at the structure's centroid
     load_arrow = np.concatenate([res.points.mean(axis=0), res.applied])[None, :]
     for name, values, label, title, kind, warp in plots:
+        clim = stress_clim if "MPa" in label else None
         render_field(res.points, res.cells, out / name, scalars=values, label=label,
                      displacement=res.displacement if warp else None, title=title,
-                     view=View(kind, view_size), supports=res.points[supported], loads=load_arrow)
+                     view=View(kind, view_size), supports=res.points[supported], loads=load_arrow, clim=clim)
         figs.append(Figure(name, f"{title}; black cones: supports; red arrow: resultant of the "
-                           f"applied load ({fmt(float(np.linalg.norm(res.applied)))} N)"))
+                           f"applied load ({fmt(float(np.linalg.norm(res.applied)))} N)"
+                           + ("; colours up to the largest stress outside the excluded discs "
+                              f"({fmt(clim[1])} MPa; the peaks at singular points are above it)" if clim else "")))
     t = s["time_s"]
+    structure_row = ("structure", "the panels alone (analysis.walls = false)") if boxes is None else (
+        "structure", f"panel boxes: {boxes['panels']} panels, {boxes['walls']} walls "
+        f"({fmt(1e3 * min(boxes['wall_thickness_m']))}"
+        + (f" / {fmt(1e3 * max(boxes['wall_thickness_m']))}" if len(boxes["wall_thickness_m"]) > 1 else "")
+        + f" mm; {boxes['walls_split']} twisted walls as two triangles), {boxes['joints']} joints")
+    mass_rows = () if boxes is None else (
+        ("analysed mass / bill of materials",
+         f"{fmt(s['analysed_mass_kg'])} kg / {fmt(boxes['masses_kg']['bill'])} kg (panels "
+         f"{fmt(boxes['masses_kg']['panels'])}, walls {fmt(boxes['masses_kg']['walls'])}, joints "
+         f"{fmt(boxes['masses_kg']['joints'])} kg)"),)
     rows = (
         ("model", s["model"]),
+        structure_row,
+        *mass_rows,
         ("elements / DOFs", f"{fmt(s['elements'])} / {fmt(s['dofs'])}"),
         ("mesh size", f"{fmt(s['mesh_size_m'])} m"),
         ("self-weight", f"{fmt(s['structure']['self_weight_n'])} N ({fmt(s['structure']['mass_kg'])} kg)"),
@@ -220,9 +245,82 @@ def _fem_section(run: Run, out: Path, view_size) -> Section:
     )
     vtu = "results.vtu"
     res.write_vtu(out / vtu)
-    return Section("Structural check (FEM)", rows=rows, figures=tuple(figs),
-                   text=f"Linear elastic analysis under {', '.join(s2['label'] for s2 in s['supports'])} supports "
-                   f"and self-weight; fields in {vtu} for ParaView.")
+    text = (f"Linear elastic analysis under {', '.join(s2['label'] for s2 in s['supports'])} supports "
+            f"and self-weight; fields in {vtu} for ParaView (cell field part_kind: 0 panel, 1 wall).")
+    if boxes is not None:
+        text += " " + boxes["modelled"] + " " + boxes["not_modelled"]
+    tables = ()
+    kinds = s.get("by_part_kind") or {}
+    if kinds:
+        outside = any("max_von_mises_outside_discs_pa" in k for k in kinds.values())
+        header = ("part kind", "elements", "max displacement [mm]", "max von Mises [MPa]") + (
+            ("max von Mises clear of the discs [MPa]",) if outside else ()) + ("max utilisation",)
+        krows = tuple(
+            (name, fmt(k["elements"]), fmt(k["max_displacement_m"] * 1e3), fmt(k["max_von_mises_pa"] / 1e6))
+            + ((fmt(k["max_von_mises_outside_discs_pa"] / 1e6) if k.get("max_von_mises_outside_discs_pa") is not None
+                else "-",) if outside else ())
+            + (fmt(k["max_utilisation"]),)
+            for name, k in kinds.items())
+        tables = (("stresses by part kind (largest over the kind's elements; utilisation = von Mises / design "
+                   "strength)", header, krows),)
+    return Section("Structural check (FEM)", rows=rows, figures=tuple(figs), tables=tables, text=text)
+
+
+def _stress_outside(s: dict) -> float:
+    """The largest stress outside the excluded discs (accuracy-targeted), else the largest."""
+    est = s.get("error_estimate")
+    if est is not None and est.get("fine", {}).get("max_von_mises_pa") is not None:
+        return float(est["fine"]["max_von_mises_pa"])
+    return float(s["max_von_mises_pa"])
+
+
+def _panels_section(run: Run, out: Path, view_size) -> Section | None:
+    """The panels alone beside the panel boxes: what the walls do."""
+    bare = run.outputs.get("panels")
+    if bare is None:
+        return None
+    boxes = run.outputs["fem"]
+    a, b = bare.summary, boxes.summary
+    res = bare.result
+    name = "fig_panels_displacement.png"
+    supported = np.abs(res.reactions).sum(axis=1) > 0
+    render_field(res.points, res.cells, out / name, scalars=np.linalg.norm(res.displacement, axis=1) * 1e3,
+                 label="displacement [mm]", displacement=res.displacement, title="The panels alone: deformed shape",
+                 view=View("perspective", view_size), supports=res.points[supported])
+    targeted = "error_estimate" in a and "error_estimate" in b
+
+    def both(fn):
+        return fn(a), fn(b)
+
+    rows = [
+        ("analysed mass [kg]", *both(lambda x: fmt(x["analysed_mass_kg"]))),
+        ("max displacement [mm]", *both(lambda x: fmt(x["max_deflection_m"] * 1e3))),
+        ("deflection / limit", *both(lambda x: fmt(x["deflection_utilisation"]))),
+        ("max von Mises [MPa]", *both(lambda x: fmt(x["max_von_mises_pa"] / 1e6))),
+    ]
+    if targeted:
+        rows.append(("max von Mises outside the discs [MPa]", *both(lambda x: fmt(_stress_outside(x) / 1e6))))
+    rows += [
+        ("max utilisation", *both(lambda x: fmt(x["max_utilisation"]))),
+        ("model / DOFs", *both(lambda x: f"{x['model']} / {fmt(x['dofs'])}")),
+        ("analysis time [s]", *both(lambda x: fmt(x["time_s"]["total"]))),
+    ]
+    if targeted:
+        rows.append(("estimated error: displacement / stress", *both(
+            lambda x: f"{fmt(100 * x['error_estimate']['max_displacement_rel'])} % / "
+                      f"{fmt(100 * x['error_estimate']['max_von_mises_rel'])} %")))
+    ratio_u = b["max_deflection_m"] / a["max_deflection_m"] if a["max_deflection_m"] > 0 else float("nan")
+    ratio_s = _stress_outside(b) / _stress_outside(a) if _stress_outside(a) > 0 else float("nan")
+    text = (f"The same analysis (supports, loads, accuracy target) of the panels alone, joined rigidly along "
+            f"their edges, and of the panel boxes as built. The walls carry {fmt(b['analysed_mass_kg'] - a['analysed_mass_kg'])} kg "
+            f"more dead load (walls and joints) and make the structure a folded plate: the largest displacement is "
+            f"{fmt(ratio_u)} times, the largest stress{' outside the discs' if targeted else ''} {fmt(ratio_s)} "
+            "times the panels' own.")
+    return Section("Walls: the panel boxes against the panels alone", text=text,
+                   tables=(("panels alone and panel boxes", ("quantity", "panels alone", "panel boxes"),
+                            tuple(rows)),),
+                   figures=(Figure(name, "The panels alone under the same supports and loads (compare the "
+                                   "deformed shape of the panel boxes above)"),))
 
 
 #: The timed phases of a solve, reported apart in the accuracy tables.
@@ -452,6 +550,7 @@ SECTION_BUILDERS = (
     ("planarize", _planarize_section),
     ("fabricate", _fabricate_section),
     ("fem", _fem_section),
+    ("panels", _panels_section),
     ("fem", _accuracy_section),
     ("compare", _compare_section),
     ("joint", _joint_section),
@@ -495,11 +594,12 @@ def run_metrics(scene: Scene, run: Run) -> dict:
     """The figures a designer compares variants by (None where a stage did not run).
 
     Keys: panels, rise_m, mass_kg (bill of materials, or the analysed panels without
-    fabrication), max_utilisation, max_deflection_m, deflection_limit_m, e_dev_max_m,
-    planarity_max, passed (every check of the report).
+    fabrication), analysed_mass_kg (what the analysis carries: the panel boxes' mass, or the
+    panels' alone with analysis.walls = false), max_utilisation, max_deflection_m,
+    deflection_limit_m, e_dev_max_m, planarity_max, passed (every check of the report).
     """
-    out: dict = dict.fromkeys(("panels", "rise_m", "mass_kg", "max_utilisation", "max_deflection_m",
-                               "deflection_limit_m", "e_dev_max_m", "planarity_max"))
+    out: dict = dict.fromkeys(("panels", "rise_m", "mass_kg", "analysed_mass_kg", "max_utilisation",
+                               "max_deflection_m", "deflection_limit_m", "e_dev_max_m", "planarity_max"))
     o = run.outputs
     if "grid" in o:
         out["panels"] = int(o["grid"].mesh.n_faces)
@@ -510,6 +610,7 @@ def run_metrics(scene: Scene, run: Run) -> dict:
     if "fem" in o:
         s = o["fem"].summary
         out["mass_kg"] = float(s["structure"]["mass_kg"])
+        out["analysed_mass_kg"] = float(s["structure"]["mass_kg"])
         out["max_utilisation"] = float(s["max_utilisation"])
         out["max_deflection_m"] = float(s["max_deflection_m"])
         out["deflection_limit_m"] = float(s["deflection_limit_m"])

@@ -119,6 +119,13 @@ class AnalysisSection:
                            "(0: the same as tol)", lo=0.0, hi=0.5)
     compare_models: bool = _f(False, "with tol: run uniform shells and quadratic tetrahedra beside the "
                               "chosen sequence and report their speed against error")
+    max_dofs: int = _f(400_000, "with tol: the largest model of the mesh sequence, in degrees of freedom",
+                       lo=1000)
+    walls: bool = _f(True, "analyse the panel boxes as built (panels, the walls and joints of [fabricate]); "
+                     "false: the panels alone")
+    wall_plies: int = _f(1, "with walls: plies of an interior wall, 1 (one wall per edge, as the bill of "
+                         "materials counts it) or 2 (each box its own wall: 2 x wall_thickness)", choices=(1, 2))
+    compare_panels: bool = _f(True, "with walls: analyse the panels alone too and report both side by side")
 
 
 @dataclass(frozen=True)

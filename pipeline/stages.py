@@ -73,10 +73,15 @@ def _planarize(p: dict, inputs: dict):
 
 # ---------------------------------------------------------------------- fabricate
 def _fabricate(p: dict, inputs: dict):
+    return _fabrication(p, inputs["planarize"].mesh)
+
+
+def _fabrication(p: dict, mesh):
+    """The fabrication of a planarized net from the scene's [fabricate] parameters."""
     from hexfem.fabrication import fabricate
 
     return fabricate(
-        inputs["planarize"].mesh,
+        mesh,
         panel_thickness=p["panel_thickness"],
         wall_height=p["wall_height"],
         wall_thickness=p["wall_thickness"],
@@ -90,36 +95,80 @@ def _fabricate(p: dict, inputs: dict):
 
 # ---------------------------------------------------------------------- fem
 def _fem_params(scene: Scene) -> dict:
-    # the global analysis's own parameters (the joint check and the model comparison are
-    # stages of their own: asking for them does not re-run the analysis)
+    # the global analysis's own parameters (the joint check, the model comparison and the
+    # panels-alone comparison are stages of their own: asking for them does not re-run it)
     p = dataclasses.asdict(scene.analysis)
-    del p["joint_check"], p["compare_models"]
+    del p["joint_check"], p["compare_models"], p["compare_panels"]
     p["panel_thickness"] = scene.fabricate.panel_thickness
     p["panel_material"] = scene.fabricate.panel_material
+    if scene.analysis.walls:
+        # the boxes are fabricated by the same fabricate() call as the fabricate stage
+        p["fabricate"] = dataclasses.asdict(scene.fabricate)
+    else:
+        del p["wall_plies"]
     return p
 
 
+def fem_boxes(p: dict, mesh):
+    """The panel boxes of the analysis (None for the panels alone)."""
+    if not p["walls"]:
+        return None
+    from hexfem.fem.boxes import panel_boxes
+
+    return panel_boxes(_fabrication(p["fabricate"], mesh), wall_plies=p["wall_plies"])
+
+
 def fem_problem(p: dict, net, mesh):
-    """Structure, supports and loads of the analysis stage (shared with the studies)."""
+    """Structure, supports and loads of the analysis stage (shared with the studies).
+
+    With ``walls`` the structure is the panel boxes of the scene's fabrication; supports are
+    given on the net either way (its vertices, corners and edges are the structure's).
+    """
+    return _problem(p, net, mesh)[1:]
+
+
+def _problem(p: dict, net, mesh):
     from hexfem.fem import Structure, parse_loads, parse_support
 
-    structure = Structure.panels(mesh, thickness=p["panel_thickness"],
-                                 material=get_material(p["panel_material"]))
+    boxes = fem_boxes(p, mesh)
+    if boxes is not None:
+        structure = boxes.structure
+    else:
+        structure = Structure.panels(mesh, thickness=p["panel_thickness"],
+                                     material=get_material(p["panel_material"]))
     supports = [parse_support(mesh, spec, corners=net.corner_vertices) for spec in p["supports"]]
-    return structure, supports, parse_loads(p["loads"])
+    return boxes, structure, supports, parse_loads(p["loads"])
 
 
 def _fem(p: dict, inputs: dict):
     from hexfem.fem.analysis import analyze
 
-    structure, supports, loads = fem_problem(p, inputs["grid"], inputs["planarize"].mesh)
+    boxes, structure, supports, loads = _problem(p, inputs["grid"], inputs["planarize"].mesh)
     if p["tol"] > 0:  # accuracy-targeted: hexfem picks the model, order and mesh
-        return analyze(structure, supports, loads, model=p["model"], tol=p["tol"],
-                       stress_tol=p["stress_tol"] or None,
-                       span_limit_ratio=p["span_limit_ratio"])
-    model = "shell" if p["model"] == "auto" else p["model"]
-    return analyze(structure, supports, loads, model=model, mesh_size=p["mesh_size"],
-                   span_limit_ratio=p["span_limit_ratio"])
+        an = analyze(structure, supports, loads, model=p["model"], tol=p["tol"],
+                     stress_tol=p["stress_tol"] or None, max_dofs=p["max_dofs"],
+                     span_limit_ratio=p["span_limit_ratio"])
+    else:
+        model = "shell" if p["model"] == "auto" else p["model"]
+        an = analyze(structure, supports, loads, model=model, mesh_size=p["mesh_size"],
+                     span_limit_ratio=p["span_limit_ratio"])
+    if boxes is not None:
+        an.summary["boxes"] = boxes.summary()
+    return an
+
+
+# ---------------------------------------------------------------------- panels alone
+def _panels_params(scene: Scene) -> dict:
+    if not (scene.analysis.walls and scene.analysis.compare_panels):
+        return {"compare_panels": False}
+    return _fem_params(scene.replace("analysis.walls", False)) | {"compare_panels": True}
+
+
+def _panels(p: dict, inputs: dict):
+    """The panels alone under the same analysis, beside the panel boxes (None unless asked)."""
+    if not p["compare_panels"]:
+        return None
+    return _fem({k: v for k, v in p.items() if k != "compare_panels"}, inputs)
 
 
 # ---------------------------------------------------------------------- joint check
@@ -131,13 +180,18 @@ def _joint(p: dict, inputs: dict):
     """The detailed sub-model of the most stressed joint (None when the scene asks none)."""
     if not p["joint_check"]:
         return None
+    if p["walls"]:
+        # checking the panels-alone model instead would verify a structure that is not built
+        return {"skipped": "the joint sub-model cuts the panels around a vertex and does not model "
+                           "walls yet, so it cannot refine the panel boxes' analysis (analysis.walls = "
+                           "false checks the panels alone)"}
     from hexfem.fem.submodel import critical_joint, joint_submodel
 
     pl = inputs["planarize"]
     structure, _, loads = fem_problem(p, inputs["grid"], pl.mesh)
     result = inputs["fem"].result
     # the sub-model cuts the panels around the vertex: no panel may have a reflex corner there
-    reflex_vertex = np.zeros(pl.mesh.n_vertices, dtype=bool)
+    reflex_vertex = np.zeros(structure.mesh.n_vertices, dtype=bool)
     reflex_vertex[pl.mesh.face_indices[np.asarray(pl.shape.reflex, dtype=bool)]] = True
     try:
         vertex = critical_joint(structure, result, allowed=~reflex_vertex)
@@ -171,6 +225,7 @@ def pipeline_stages() -> list[Stage]:
         Stage("planarize", ("grid", "formfind"), _section("planarize"), _planarize),
         Stage("fabricate", ("planarize",), _section("fabricate"), _fabricate),
         Stage("fem", ("grid", "planarize"), _fem_params, _fem),
+        Stage("panels", ("grid", "planarize"), _panels_params, _panels),
         Stage("joint", ("grid", "planarize", "fabricate", "fem"), _joint_params, _joint),
         Stage("compare", ("grid", "planarize", "fem"), _compare_params, _compare),
     ]

@@ -307,3 +307,36 @@ def test_cli_analyze_walls_bad_input(tmp_path, capsys, argv, message):
     assert rc == 2 and message in err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_singular_points_of_panel_boxes():
+    # a flat hexagon net (vertical walls 0.05 m under every edge): the panels' own singular
+    # points are kept (their re-entrant boundary corners: boundary vertices of two hexagons),
+    # and every axis bottom is added: 'wall-bottom' where three walls' free edges meet (valence
+    # 3), 'wall-end' where the two boundary walls do (valence 2), at v - h (0, 0, 1)
+    import warnings
+
+    from hexfem.errors import GeometryWarning
+    from hexfem.fabrication import fabricate
+    from hexfem.fem.accuracy.singular import singular_set
+    from hexfem.fem.boxes import panel_boxes
+    from hexfem.net.grid import hexagon_net
+
+    net = hexagon_net(6, side=3.0)
+    m = net.mesh
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        fab = fabricate(m, panel_thickness=0.01, wall_height=0.05, wall_thickness=0.01, panel_material=PLY,
+                        wall_material=PLY)
+    st = panel_boxes(fab).structure
+    lines = parse_support(m, "corner-edges:clamped", corners=net.corner_vertices)
+    s = singular_set(st, [lines], Loads())
+    faces_at = np.bincount(m.face_indices, minlength=m.n_vertices)
+    two = np.intersect1d(m.boundary_vertices, np.flatnonzero(faces_at == 2))
+    assert np.allclose(np.sort(s.points[s.kinds == "re-entrant-corner"], axis=0), np.sort(m.vertices[two], axis=0))
+    assert (s.kinds == "support-end").sum() == 6
+    valence = m.vertex_valence
+    for kind, v in (("wall-bottom", valence == 3), ("wall-end", valence == 2)):
+        want = m.vertices[v] - [0.0, 0.0, 0.05]
+        assert np.allclose(np.sort(s.points[s.kinds == kind], axis=0), np.sort(want, axis=0), atol=1e-12)
+    assert len(s.kinds) == len(two) + 6 + m.n_vertices  # nothing else (a flat net has no reflex corner)

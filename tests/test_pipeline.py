@@ -74,10 +74,12 @@ def test_small_scene_end_to_end(small_run):
     _, out, proc = small_run
     html = (out / "report.html").read_text()
     for heading in ("Summary", "Scene parameters", "Hexagon net", "Form finding", "Planarization",
-                    "Fabrication", "Structural check (FEM)", "Accuracy: speed against error",
-                    "Models: speed against error", "Joint check (sub-model)",
+                    "Fabrication", "Structural check (FEM)", "Walls: the panel boxes against the panels alone",
+                    "Accuracy: speed against error", "Models: speed against error", "Joint check (sub-model)",
                     "Timings", "Provenance"):
         assert f">{heading}</h2>" in html
+    # the structure analysed is the panel boxes, with all of the bill of materials' mass
+    assert "fig_fem_von_mises_below.png" in html and "stresses by part kind" in html
     for src in [line.split('src="')[1].split('"')[0] for line in html.splitlines() if 'src="' in line]:
         stats = image_stats(out / src)
         assert stats["foreground_fraction"] > 0.02 and stats["colours"] > 5, src
@@ -88,6 +90,7 @@ def test_small_scene_end_to_end(small_run):
     assert "Summary" in pdf.pages[0].extract_text()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scene"] == "small" and len(summary["scene_sha256"]) == 64
+    assert summary["metrics"]["analysed_mass_kg"] == pytest.approx(summary["metrics"]["mass_kg"], rel=1e-12)
     assert "[1/" in proc.stderr  # progress lines
 
 
@@ -129,7 +132,14 @@ def test_wall_height_reruns_fabrication_onwards_only():
     base = stage_keys(stages, scene)
     changed = stage_keys(stages, scene.replace("fabricate.wall_height", 0.2))
     differs = {name for name in base if base[name] != changed[name]}
-    assert differs == {"fabricate", "joint"}  # the joint sub-model models the bolt holes
+    # the analysis of the panel boxes (and the studies of it) depends on the walls; the panels
+    # alone beside them do not
+    assert differs == {"fabricate", "fem", "joint", "compare"}
+    # with analysis.walls = false the panels alone: only the fabrication and the joint
+    # sub-model (it models the bolt holes) depend on the walls
+    bare = scene.replace("analysis.walls", False)
+    base, changed = stage_keys(stages, bare), stage_keys(stages, bare.replace("fabricate.wall_height", 0.2))
+    assert {name for name in base if base[name] != changed[name]} == {"fabricate", "joint"}
     # the panel thickness changes the self-weight: form finding onwards, not the grid
     thicker = stage_keys(stages, scene.replace("fabricate.panel_thickness", 0.018))
     assert base["grid"] == thicker["grid"]
@@ -140,8 +150,9 @@ def test_joint_check_and_model_comparison_do_not_rerun_the_analysis():
     scene = scene_from_dict({"name": "a", "grid": {"n": 9}, "analysis": {"tol": 0.05}})
     stages = pipeline_stages()
     base = stage_keys(stages, scene)
-    for key, stage in (("analysis.joint_check", "joint"), ("analysis.compare_models", "compare")):
-        changed = stage_keys(stages, scene.replace(key, True))
+    for key, value, stage in (("analysis.joint_check", True, "joint"), ("analysis.compare_models", True, "compare"),
+                              ("analysis.compare_panels", False, "panels")):
+        changed = stage_keys(stages, scene.replace(key, value))
         assert {name for name in base if base[name] != changed[name]} == {stage}
 
 

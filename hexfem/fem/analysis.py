@@ -242,21 +242,25 @@ def analyze(
 
 
 def _kinds_outside_discs(by_kind: dict, res: FemResult, singular) -> None:
-    """Add to every part kind its largest nodal von Mises stress outside the excluded discs."""
-    from .adapt import von_mises_nodal
+    """Add to every part kind its largest von Mises stress in the elements clear of the discs.
+
+    The elements of the kind whose nodes all lie outside the discs excluded around singular
+    points, each with its own part's values ('von_mises_max_pa'; a node where a panel meets a
+    wall carries both parts' stresses).
+    """
     from .results import PART_KIND_NAMES
 
     kind = res.cell_data.get("part_kind")
-    if kind is None or not by_kind:
+    vm = res.cell_data.get("von_mises_max_pa")
+    if kind is None or vm is None or not by_kind:
         return
-    vm = von_mises_nodal(res)
     outside = singular.distance(res.points) > singular.radius
     conn = np.concatenate([np.asarray(c).reshape(len(c), -1) for c in res.cells.values()])
+    clear = outside[conn].all(axis=1)
     for k, name in enumerate(PART_KIND_NAMES):
         if name in by_kind:
-            nodes = np.unique(conn[np.asarray(kind) == k])
-            nodes = nodes[outside[nodes]]
-            by_kind[name]["max_von_mises_outside_discs_pa"] = float(vm[nodes].max()) if nodes.size else None
+            sel = clear & (np.asarray(kind) == k)
+            by_kind[name]["max_von_mises_outside_discs_pa"] = float(np.max(vm[sel])) if sel.any() else None
 
 
 def _positive(name, value) -> float:

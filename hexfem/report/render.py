@@ -21,14 +21,15 @@ _VTK_CELL = {"triangle": 5, "quad": 9, "triangle6": 22, "tetra": 10, "tetra10": 
 
 @dataclass(frozen=True)
 class View:
-    """Camera setting: 'perspective' (from the south-east, above) or 'plan' (from +z)."""
+    """Camera setting: 'perspective' (from the south-east, above), 'below' (from the south-east,
+    below: the walls under the panels), 'plan' (from +z) or 'elevation'."""
 
     kind: str = "perspective"
     size: tuple[int, int] = (1000, 750)
 
     def __post_init__(self) -> None:
-        if self.kind not in ("perspective", "plan", "elevation"):
-            raise InputError(f"view must be perspective, plan or elevation, got {self.kind!r}")
+        if self.kind not in ("perspective", "below", "plan", "elevation"):
+            raise InputError(f"view must be perspective, below, plan or elevation, got {self.kind!r}")
 
 
 def _pv():
@@ -68,6 +69,10 @@ def _camera(plotter, view: View) -> None:
         plotter.enable_parallel_projection()
     elif view.kind == "elevation":
         plotter.view_xz()
+    elif view.kind == "below":
+        plotter.view_isometric()
+        plotter.camera.azimuth = 20
+        plotter.camera.elevation = -60
     else:
         plotter.view_isometric()
         plotter.camera.azimuth = 20
@@ -157,12 +162,14 @@ def render_field(
     supports: np.ndarray | None = None,
     loads: np.ndarray | None = None,
     undeformed: bool = True,
+    clim: Sequence[float] | None = None,
 ) -> Path:
     """Render a finite-element field on a (deformed) mesh.
 
     ``scalars`` per point (P,) or per cell; ``displacement`` (P, 3) warps the mesh by
     ``scale`` (default: the largest displacement drawn as 5 % of the model size).
-    ``supports`` (k, 3) are drawn as cones, ``loads`` rows (x, y, z, fx, fy, fz) as arrows.
+    ``supports`` (k, 3) are drawn as cones, ``loads`` rows (x, y, z, fx, fy, fz) as arrows;
+    ``clim`` (low, high) fixes the colour range (values beyond it take the end colours).
     """
     pv = _pv()
     grid = femgrid(points, cells)
@@ -191,6 +198,7 @@ def render_field(
         shown,
         scalars=label,
         cmap=cmap,
+        clim=clim,
         scalar_bar_args=_BAR | {"title": label},
         show_edges=False,
     )

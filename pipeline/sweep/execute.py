@@ -20,6 +20,10 @@ from .tasks import (SweepResult, _failure, _record, _resumable, _stage_task, _ta
 
 log = logging.getLogger("hexfem")
 
+#: Stages a sweep leaves out: the model comparison and the panels-alone comparison (a sweep
+#: compares designs; each would add its runs to every variant).
+SWEEP_SKIPS = ("compare", "panels")
+
 
 class _Progress:
     def __init__(self, total: int, say: Callable[[str], None]) -> None:
@@ -161,8 +165,9 @@ def run_sweep(
         Stage cache shared with ``hexfem run`` (True: ``out_dir/cache``; None: no cache).
     stages : list of Stage, optional
         The pipeline, in dependency order (default ``pipeline_stages()`` without the model
-        comparison: a sweep compares designs, and the comparison would add its runs, ~28 s on
-        the pavilion, to every variant of a scene that asks for it).
+        comparison and the panels-alone comparison, ``SWEEP_SKIPS``: a sweep compares designs,
+        and the comparisons would add their runs, ~28 s and ~12 s on the pavilion, to every
+        variant of a scene that asks for them).
     retry_failed : bool
         Re-run variants recorded as failed (finished variants are otherwise skipped).
     reports : bool
@@ -176,7 +181,7 @@ def run_sweep(
     if cache_dir is True:
         cache_dir = out_dir / "cache"
     cache = str(Path(cache_dir).resolve()) if cache_dir else None
-    stages = list(stages) if stages is not None else [s for s in pipeline_stages() if s.name != "compare"]
+    stages = list(stages) if stages is not None else [s for s in pipeline_stages() if s.name not in SWEEP_SKIPS]
     records: dict[str, dict] = {}
     todo = []
     for v in spec.variants:

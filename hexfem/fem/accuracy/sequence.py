@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...errors import ConvergenceError, ConvergenceWarning, InputError
-from ..problem import Loads, Structure, Support
+from ..problem import PART_PANEL, Loads, Structure, Support
 from ..results import FemResult
 from .choice import THEORETICAL_ORDER, ModelChoice, choose_model
 from .gci import SAFETY, grid_convergence
@@ -179,6 +179,41 @@ def sequence_estimates(rows, theoretical: dict, singular: SingularSet) -> dict:
     return out
 
 
+def _balls(res: FemResult, singular: SingularSet, q: dict, *, walls: bool) -> np.ndarray:
+    """The singular points whose discs the graded field resolves with a ball.
+
+    Panels alone: every point. With walls (panel boxes: the 60 axis bottoms of the pavilion
+    besides its 36 points of the panels, each ball reaching into the walls) only the points
+    where the pilot's nodal stress within 1.25 R reaches ``1 - RIM_HOT`` of the largest stress
+    outside the discs (only hot rims can decide the stress quantity, and only they count in
+    ``rim_h``), or its displacement ``1 - RIM_HOT`` of the largest (the largest displacement of
+    the pavilion's boxes lies on the free corner where two skirt walls meet, whose singular
+    field holds back its convergence: unrefined, successive meshes differed by 0.06 % and then
+    0.3 %); the other discs stay excluded without refinement. A rim that heats up on finer
+    meshes shows as an unresolved rim (``rim_h``), which leaves those meshes out of the stress
+    estimate rather than letting it pass unchecked.
+    """
+    from ..adapt import von_mises_nodal
+    from .measures import RIM_HOT
+
+    pts = singular.points
+    if not (len(pts) and walls):
+        return pts
+    cold = np.ones(len(pts), dtype=bool)
+    if np.any(cold):
+        from scipy.spatial import cKDTree
+
+        vm = von_mises_nodal(res)
+        tree = cKDTree(np.asarray(res.points))
+        near = tree.query_ball_point(pts[cold], 1.25 * singular.radius + 1e-12)
+        peak = np.array([vm[i].max() if len(i) else 0.0 for i in near])
+        u = np.linalg.norm(res.displacement, axis=1)
+        u_at = u[tree.query(pts[cold])[1]]
+        cold[np.flatnonzero(cold)] = (peak < (1.0 - RIM_HOT) * q["max_von_mises"]) & (
+            u_at < (1.0 - RIM_HOT) * q["max_displacement"])
+    return pts[~cold]
+
+
 def _relative_tol(name: str, value) -> float:
     try:
         value = float(value)
@@ -312,7 +347,8 @@ def targeted_analysis(
         q = quantities(res, singular)
         pilot = _row(-1, None, h0, res, structure, q, time.perf_counter() - t0)
         field_ref = refinement_field(
-            res, tol=stress_tol, stress=q["max_von_mises"], singular_points=singular.points,
+            res, tol=stress_tol, stress=q["max_von_mises"],
+            singular_points=_balls(res, singular, q, walls=bool(np.any(structure.kind != PART_PANEL))),
             radius=singular.radius, h_max=h0, ahead=ratio**2,
         )
         log.info("accuracy: pilot h = %.4g m, %d DOFs; size field %s", h0, res.dofs, field_ref.summary())

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import InputError
-from ..problem import Loads, Structure, Support
+from ..problem import PART_PANEL, Loads, Structure, Support
 
 __all__ = ["SingularSet", "singular_set"]
 
@@ -21,9 +21,11 @@ class SingularSet:
     points : (k, 3)
     kinds : (k,) str
         'point-support', 'support-end' (a supported line meets a free edge), 'support-corner'
-        (two supported edges meet at an angle), 're-entrant-corner' (of the boundary),
+        (two supported edges meet at an angle), 're-entrant-corner' (of the panels' boundary),
         'reflex-corner' (a part's interior angle above 180 degrees, on the boundary or where
-        folded parts join) or 'point-load'.
+        folded parts join), 'wall-bottom' (the free bottom edges of three or more walls meet
+        at a node axis), 'wall-end' (the bottoms of two walls meet at an axis: the ends of the
+        walls along the boundary) or 'point-load'.
     radius : float
         Radius in m of the disc excluded around every point from the stress quantity.
     """
@@ -46,8 +48,9 @@ class SingularSet:
         return {
             "rule": "largest von Mises stress taken outside discs of radius_m around point "
                     "supports, ends of supported lines meeting a free edge, corners of "
-                    "supported edges, re-entrant boundary corners, reflex corners of parts "
-                    "(interior angle above 180 degrees) and point loads (the "
+                    "supported edges, re-entrant corners of the panels' boundary, reflex corners "
+                    "of parts (interior angle above 180 degrees), the bottoms of the node axes "
+                    "where walls' free edges meet, and point loads (the "
                     "stress is singular or concentrated there); sampled at the nodes outside "
                     "and where element edges cross the rims, which the graded mesh resolves "
                     "(rim_h_m of each mesh: elements crossing the rims)",
@@ -106,6 +109,33 @@ def _reflex_corners(mesh, *, angle: float = 1e-3, fold: float = 1e-3) -> np.ndar
     return v[~flat[v]]
 
 
+def _panel_mesh(mesh, panel: np.ndarray):
+    """The panels of a structure as a PolyMesh on the same vertices."""
+    from ...net.polymesh import PolyMesh
+
+    return PolyMesh.from_faces(mesh.vertices, [mesh.faces[f] for f in np.flatnonzero(panel)])
+
+
+def _axis_bottoms(mesh, wall: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Boundary vertices where walls' bottoms meet at an axis, and how many walls meet there.
+
+    An axis is an interior edge of the structure held by walls only; its end on the boundary
+    (the walls' free bottom edges) is the point. The walls meeting there are counted by the
+    boundary edges at the point (each wall's bottom edge ends there): two on the boundary,
+    three or more inside.
+    """
+    panel_sides = np.bincount(mesh.halfedge_edge, weights=~wall[mesh.halfedge_face], minlength=mesh.n_edges)
+    only_walls = (panel_sides == 0) & (mesh.edge_face_count >= 2)
+    boundary = mesh.boundary_edge_mask
+    on_boundary = np.zeros(mesh.n_vertices, dtype=bool)
+    on_boundary[mesh.edges[boundary].ravel()] = True
+    axis = only_walls & ~boundary
+    ends = mesh.edges[axis]
+    bottom = np.unique(ends[on_boundary[ends]])
+    n_walls = np.bincount(mesh.edges[boundary].ravel(), minlength=mesh.n_vertices)[bottom]
+    return bottom, n_walls
+
+
 def singular_set(structure: Structure, supports, loads: Loads, *, radius: float | None = None) -> SingularSet:
     """The points of ``structure`` where stresses are singular (see :mod:`hexfem.fem.accuracy`).
 
@@ -115,8 +145,12 @@ def singular_set(structure: Structure, supports, loads: Loads, *, radius: float 
         Excluded radius in m (default three times the largest thickness).
     """
     supports = [supports] if isinstance(supports, Support) else list(supports)
-    mesh = structure.mesh
-    lo, hi = mesh.bounding_box
+    full = structure.mesh
+    walls = np.asarray(structure.kind) != PART_PANEL
+    # the boundary rules are the panels' (with walls the boxes' free edges are the walls'
+    # bottoms: their corners are the axis bottoms below); the walls add their own points
+    mesh = _panel_mesh(full, ~walls) if walls.any() else full
+    lo, hi = full.bounding_box
     size = float(np.max(hi - lo)) or 1.0
     tol = 1e-6 * size
     r = 3.0 * float(np.max(structure.thickness)) if radius is None else float(radius)
@@ -184,6 +218,12 @@ def singular_set(structure: Structure, supports, loads: Loads, *, radius: float 
     if rc.size:
         pts.append(mesh.vertices[rc])
         kinds += ["reflex-corner"] * len(rc)
+    if walls.any():
+        bottom, n_walls = _axis_bottoms(full, walls)
+        for kind, sel in (("wall-bottom", n_walls >= 3), ("wall-end", n_walls == 2)):
+            if np.any(sel):
+                pts.append(full.vertices[bottom[sel]])
+                kinds += [kind] * int(sel.sum())
     if len(loads.point_loads):
         pts.append(np.asarray(loads.point_loads, float)[:, :3])
         kinds += ["point-load"] * len(loads.point_loads)
