@@ -93,9 +93,9 @@ class FemResult:
         """Per part kind present ('panel', 'wall'): the largest figures in its elements.
 
         ``max_displacement_m`` over the nodes of the kind's elements, ``max_von_mises_pa`` and
-        ``max_utilisation`` over its elements (cell fields 'von_mises_max_pa' and
-        'utilisation_max' where the model gives them, else 'von_mises_max_pa' /
-        'utilisation'), and its element count. Empty without a 'part_kind' cell field.
+        ``max_utilisation`` over its elements (the cell fields 'von_mises_max_pa' and
+        'utilisation_max', or 'utilisation' where a model has no 'utilisation_max'), and its
+        element count. Empty without a 'part_kind' cell field.
         """
         kind = self.cell_data.get("part_kind")
         if kind is None or not len(self.cells):
@@ -103,7 +103,8 @@ class FemResult:
         kind = np.asarray(kind)
         conn = np.concatenate([np.asarray(c).reshape(len(c), -1) for c in self.cells.values()])
         vm = np.asarray(self.cell_data.get("von_mises_max_pa", np.zeros(len(kind))))
-        util = np.asarray(self.cell_data.get("utilisation_max", self.cell_data.get("utilisation", np.zeros(len(kind)))))
+        util = np.asarray(self.cell_data.get("utilisation_max",
+                                             self.cell_data.get("utilisation", np.zeros(len(kind)))))
         u = np.linalg.norm(self.displacement, axis=1)
         out = {}
         for k in np.unique(kind):

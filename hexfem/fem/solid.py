@@ -562,8 +562,8 @@ def solve_solid(
         'von_mises_max_pa' (largest at the element's corners), 'von_mises_top_pa' /
         'von_mises_bottom_pa' (largest at the top / bottom corners of the element's column of
         prisms: the extreme fibres), 'utilisation' (corner maximum / strength), 'part',
-        'kind' and 'part_kind' (0 panel, 1 wall), 'thickness_m', 'layer'. ``von_mises_max`` and ``utilisation_max`` are the
-        largest corner values. solver: name, relative_residual, backward_error,
+        'kind' and 'part_kind' (0 panel, 1 wall), 'thickness_m', 'layer'. ``von_mises_max``
+        and ``utilisation_max`` are the largest corner values. solver: name, relative_residual, backward_error,
         refinement_steps, element, layers, constrained_dofs, oblique_nodes, tied_nodes.
     """
     from skfem import Basis, ElementTetP1, ElementTetP2, FacetBasis, LinearForm, MeshTet

@@ -196,22 +196,18 @@ def _balls(res: FemResult, singular: SingularSet, q: dict, *, walls: bool) -> np
     from ..adapt import von_mises_nodal
     from .measures import RIM_HOT
 
+    from scipy.spatial import cKDTree
+
     pts = singular.points
     if not (len(pts) and walls):
         return pts
-    cold = np.ones(len(pts), dtype=bool)
-    if np.any(cold):
-        from scipy.spatial import cKDTree
-
-        vm = von_mises_nodal(res)
-        tree = cKDTree(np.asarray(res.points))
-        near = tree.query_ball_point(pts[cold], 1.25 * singular.radius + 1e-12)
-        peak = np.array([vm[i].max() if len(i) else 0.0 for i in near])
-        u = np.linalg.norm(res.displacement, axis=1)
-        u_at = u[tree.query(pts[cold])[1]]
-        cold[np.flatnonzero(cold)] = (peak < (1.0 - RIM_HOT) * q["max_von_mises"]) & (
-            u_at < (1.0 - RIM_HOT) * q["max_displacement"])
-    return pts[~cold]
+    vm = von_mises_nodal(res)
+    tree = cKDTree(np.asarray(res.points))
+    near = tree.query_ball_point(pts, 1.25 * singular.radius + 1e-12)
+    peak = np.array([vm[i].max() if len(i) else 0.0 for i in near])
+    u_at = np.linalg.norm(res.displacement, axis=1)[tree.query(pts)[1]]
+    hot = (peak >= (1.0 - RIM_HOT) * q["max_von_mises"]) | (u_at >= (1.0 - RIM_HOT) * q["max_displacement"])
+    return pts[hot]
 
 
 def _relative_tol(name: str, value) -> float:
