@@ -236,10 +236,10 @@ def panel_boxes(fab, *, wall_plies: int = 1, joint_mass: float | None = None) ->
     masses |= {"bill": float(bill["total_mass_kg"]), "bill_panels": by_part.get("panel", 0.0),
                "bill_walls": by_part.get("wall", 0.0), "bill_joints": by_part.get("joint", 0.0)}
     modelled = (
-        f"The analysis models the panel boxes as built: {nf} panels ({fmt_mm(t_p)} mm) and "
-        f"{ne} walls ({fmt_mm(walls.height)} mm high along the node axes, "
-        + (f"{fmt_mm(t_w)} mm, one per edge as the bill of materials counts them" if wall_plies == 1 else
-           f"{fmt_mm(2 * t_w)} mm inside where two boxes' walls are bolted face to face, {fmt_mm(t_w)} mm "
+        f"The analysis models the panel boxes as built: {nf} panels ({_mm(t_p)} mm) and "
+        f"{ne} walls ({_mm(walls.height)} mm high along the node axes, "
+        + (f"{_mm(t_w)} mm, one per edge as the bill of materials counts them" if wall_plies == 1 else
+           f"{_mm(2 * t_w)} mm inside where two boxes' walls are bolted face to face, {_mm(t_w)} mm "
            "on the boundary")
         + "), meshed as one conforming folded plate: panels and walls share the nodes of every edge, "
         "the walls at a vertex those of its axis (the joints act as rigid). The joints' mass "
@@ -278,7 +278,8 @@ def panel_boxes(fab, *, wall_plies: int = 1, joint_mass: float | None = None) ->
     )
 
 
-def fmt_mm(x: float) -> str:
+def _mm(x: float) -> str:
+    """A length in m as mm with three significant digits."""
     return f"{1e3 * float(x):.3g}"
 
 
