@@ -170,6 +170,13 @@ class AnalysisSection:
                                     "combinations", lo=0.0, lo_open=True)
     buckling_combinations: list = _f([], "ULS combinations whose buckling is analysed on the chosen mesh "
                                      "(empty: every one is screened on a coarse mesh, the governing one solved)")
+    max_dofs: int = _f(400_000, "with tol: the largest model of the mesh sequence, in degrees of freedom",
+                       lo=1000)
+    walls: bool = _f(True, "analyse the panel boxes as built (panels, the walls and joints of [fabricate]); "
+                     "false: the panels alone")
+    wall_plies: int = _f(1, "with walls: plies of an interior wall, 1 (one wall per edge, as the bill of "
+                         "materials counts it) or 2 (each box its own wall: 2 x wall_thickness)", choices=(1, 2))
+    compare_panels: bool = _f(True, "with walls: analyse the panels alone too and report both side by side")
 
 
 @dataclass(frozen=True)

@@ -237,7 +237,8 @@ def analyze(
             "faces": mesh.n_faces,
             "vertices": mesh.n_vertices,
             "area_m2": float(mesh.face_areas.sum()),
-            "mass_kg": float(np.sum(mesh.face_areas * structure.thickness * structure.density)),
+            "mass_kg": structure.mass_kg,
+            "lumped_mass_kg": float(structure.line_mass_kg.sum()),
             "self_weight_n": structure.self_weight_n(),
             "thickness_m": [float(structure.thickness.min()), float(structure.thickness.max())],
             "materials": [m.to_dict() if hasattr(m, "to_dict") else str(m) for m in structure.materials],
@@ -252,7 +253,9 @@ def analyze(
         summary.update({"max_deflection_m": d["max_deflection_m"], "deflection_combination": d["combination"],
                         "deflection_utilisation": d["max_deflection_m"] / limit if limit > 0 else float("inf"),
                         "deflection_ok": d["ok"]})
+    summary["analysed_mass_kg"] = structure.mass_kg
     if targeted is not None:
+        _kinds_outside_discs(summary["by_part_kind"], res, targeted.singular)
         summary.update(targeted.summary())
         summary["pilot"] = dict(targeted.pilot)
         summary["time_s"] = timings | {"sequence": targeted.time_s}
@@ -323,6 +326,28 @@ def result_reactions(res: FemResult, supports, mesh=None) -> list:
     held = None if res.model.startswith("shell") else np.abs(res.reactions).sum(axis=1) > 0
     groups = support_groups(res.points, res.cells, supports, mesh=mesh, held=held)
     return group_reactions(groups, res.points, res.reactions, res.point_data.get("reaction_moment"))
+
+
+def _kinds_outside_discs(by_kind: dict, res: FemResult, singular) -> None:
+    """Add to every part kind its largest von Mises stress in the elements clear of the discs.
+
+    The elements of the kind whose nodes all lie outside the discs excluded around singular
+    points, each with its own part's values ('von_mises_max_pa'; a node where a panel meets a
+    wall carries both parts' stresses).
+    """
+    from .results import PART_KIND_NAMES
+
+    kind = res.cell_data.get("part_kind")
+    vm = res.cell_data.get("von_mises_max_pa")
+    if kind is None or vm is None or not by_kind:
+        return
+    outside = singular.distance(res.points) > singular.radius
+    conn = np.concatenate([np.asarray(c).reshape(len(c), -1) for c in res.cells.values()])
+    clear = outside[conn].all(axis=1)
+    for k, name in enumerate(PART_KIND_NAMES):
+        if name in by_kind:
+            sel = clear & (np.asarray(kind) == k)
+            by_kind[name]["max_von_mises_outside_discs_pa"] = float(np.max(vm[sel])) if sel.any() else None
 
 
 def _positive(name, value) -> float:

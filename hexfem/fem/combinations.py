@@ -161,15 +161,17 @@ class LoadSet:
     def resolve(self, comb: Combination, structure) -> FaceLoads:
         """The combination's factored loads on ``structure``."""
         traction = np.zeros((structure.mesh.n_faces, 3))
+        gravity = np.zeros(3)
         points = []
         for case in self.cases:
             f = comb.factor_of(case.name)
             if f:
                 r = case.resolve(structure, f)
                 traction += r.traction
+                gravity += r.line_gravity
                 points.append(r.point_loads)
         pl = np.concatenate(points) if points else np.zeros((0, 6))
-        return FaceLoads(traction, pl.reshape(-1, 6), comb.name)
+        return FaceLoads(traction, pl.reshape(-1, 6), comb.name, gravity)
 
     def duration(self, comb: Combination) -> str:
         """The shortest load duration among the combination's cases (EN 1995-1-1, 3.1.3(2))."""

@@ -80,11 +80,15 @@ class FaceLoads:
     point_loads : (k, 6)
         Rows (x, y, z, fx, fy, fz).
     name : str
+    line_gravity : (3,)
+        Acceleration of the structure's lumped line masses (joints): the factored gravity of
+        the cases with self-weight (zero without).
     """
 
     traction: np.ndarray
     point_loads: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     name: str = ""
+    line_gravity: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def face_traction(self, structure: Structure) -> np.ndarray:
         """(F, 3) traction of every part of ``structure`` (the one this was resolved on)."""
@@ -95,17 +99,20 @@ class FaceLoads:
         return t
 
     def total(self, structure: Structure) -> np.ndarray:
-        """(3,) resultant in N: tractions times part areas, plus the point forces."""
-        return _total(self.face_traction(structure), self.point_loads, structure)
+        """(3,) resultant in N: tractions times part areas, the point forces and the weight of
+        the structure's lumped line masses."""
+        return _total(self.face_traction(structure), self.point_loads, structure, self.line_gravity)
 
     def describe(self) -> dict:
         return {"name": self.name, "point_loads": np.asarray(self.point_loads, float).tolist()}
 
 
-def _total(traction, point_loads, structure) -> np.ndarray:
+def _total(traction, point_loads, structure, line_gravity=None) -> np.ndarray:
     out = (np.asarray(traction) * structure.mesh.face_areas[:, None]).sum(axis=0)
     if len(point_loads):
         out = out + np.asarray(point_loads, float)[:, 3:6].sum(axis=0)
+    if line_gravity is not None:  # the lumped line masses (joints) of the structure
+        out = out + float(np.sum(getattr(structure, "line_mass_kg", 0.0))) * np.asarray(line_gravity, float)
     return out
 
 
@@ -194,14 +201,16 @@ class LoadCase:
         return t
 
     def total(self, structure: Structure) -> np.ndarray:
-        """(3,) resultant in N from the structure's geometry."""
-        return _total(self.face_traction(structure), self.point_loads, structure)
+        """(3,) resultant in N from the structure's geometry (lumped line masses included)."""
+        g = np.asarray(self.gravity, float) if self.self_weight else None
+        return _total(self.face_traction(structure), self.point_loads, structure, g)
 
     def resolve(self, structure: Structure, factor: float = 1.0) -> FaceLoads:
         """The case times ``factor`` as FaceLoads on ``structure``."""
         pl = np.asarray(self.point_loads, float).copy()
         pl[:, 3:] *= factor
-        return FaceLoads(factor * self.face_traction(structure), pl, self.name)
+        g = factor * np.asarray(self.gravity, float) if self.self_weight else np.zeros(3)
+        return FaceLoads(factor * self.face_traction(structure), pl, self.name, g)
 
     def describe(self) -> dict:
         """JSON-ready description."""

@@ -16,6 +16,7 @@ import scipy.sparse as sp
 
 from .. import linalg
 from ..errors import InputError, SingularSystemError
+from .lumped import line_mass_forces, line_mass_gravity
 from .problem import PART_PANEL, Loads, Structure, Support
 from .results import FemResult
 from .solid_mesh import ThinSolidMesh, thin_solid_mesh
@@ -56,11 +57,16 @@ class SolidNodes:
         Mid-surface node under a vertex node; -1 for edge nodes.
     mid_pair : (P, 2)
         Mid-surface nodes under the two ends of an edge node ((m, m) for a vertex node).
+    flat : (P, 3) bool
+        Whether a part at the node's mid-surface node(s) lies in a plane x = c, y = c or
+        z = c (its normal along that axis): a plane support through such a node holds that
+        part's mid-surface, not a line across it (see :func:`support_constraints`).
     """
 
-    def __init__(self, points, proj, zeta, normal, mid_node, mid_pair):
+    def __init__(self, points, proj, zeta, normal, mid_node, mid_pair, flat=None):
         self.points, self.proj, self.zeta, self.normal = points, proj, zeta, normal
         self.mid_node, self.mid_pair = mid_node, mid_pair
+        self.flat = np.zeros((len(points), 3), dtype=bool) if flat is None else flat
 
 
 def solid_nodes(solid: ThinSolidMesh, mesh, sbasis) -> SolidNodes:
@@ -87,7 +93,19 @@ def solid_nodes(solid: ThinSolidMesh, mesh, sbasis) -> SolidNodes:
         zeta[ed] = 0.5 * (solid.node_zeta[a] + solid.node_zeta[b])
         nn = line[mid_v[a]] + line[mid_v[b]]
         normal[ed] = nn / np.linalg.norm(nn, axis=1, keepdims=True)
-    return SolidNodes(sbasis.doflocs.T.copy(), proj, zeta, normal, mid_node, mid_pair)
+    # the axis planes each mid-surface node's parts lie in (triangle normals = part normals)
+    tri = solid.mid.triangles
+    p = solid.mid.points[tri]
+    tn = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    tn /= np.linalg.norm(tn, axis=1, keepdims=True)
+    aligned = 1.0 - tn**2 < _ALIGN_TOL  # (T, 3)
+    flat_mid = np.zeros((len(solid.mid.points), 3), dtype=bool)
+    np.logical_or.at(flat_mid, tri.ravel(), np.repeat(aligned, 3, axis=0))
+    flat = np.zeros((n_dofs, 3), dtype=bool)
+    flat[vd] = flat_mid[mid_v]
+    if sbasis.edge_dofs.size:
+        flat[ed] = flat_mid[mid_v[a]] | flat_mid[mid_v[b]]
+    return SolidNodes(sbasis.doflocs.T.copy(), proj, zeta, normal, mid_node, mid_pair, flat)
 
 
 # ----------------------------------------------------------------------------- junction ties
@@ -214,6 +232,13 @@ def support_constraints(
       (the normal inside a part, the mitre direction at a fold), and along a
       supported segment or plane also the tangential one ("hard" simple support: the line may
       rotate about the segment only). A pinned point is a hinge, a pinned edge a hinge line.
+      Where a part lies in a supported plane (an end wall in x = 0), the support holds its
+      mid-surface, as in the shell model, and the lines through it, including the mitred
+      lines of the folds to the parts that cross the plane, keep the component along the
+      line only: their other nodes lie up to t / 2 off the plane, and fixing the tangential
+      component there would clamp the crossing parts' ends in their own plane (a deep wall's
+      slope held over its thickness: a simply supported box beam with end walls came out
+      three times too stiff).
     * any rotation fixed: every node of the line gets every fixed translation. 'clamped'
       (all six) fixes the whole line; a symmetry plane x = c of a plate is 'ux,ry,rz'. A fixed
       rotation is restrained only through the fixed translations (the solid has no
@@ -248,7 +273,7 @@ def support_constraints(
             for axis, _ in s.planes:
                 line = np.cross(n, eye[axis])
                 norm = np.linalg.norm(line, axis=1)
-                ok = norm > 1e-6
+                ok = (norm > 1e-6) & ~nodes.flat[ids, axis]
                 line[ok] /= norm[ok, None]
                 line[~ok] = 0.0
                 w += line[:, :, None] * line[:, None, :]
@@ -459,6 +484,24 @@ def _line_weights(nodes: SolidNodes, ids: np.ndarray) -> np.ndarray:
     return w
 
 
+def _lumped_forces(structure: Structure, nodes: SolidNodes, gravity, *, tol: float) -> np.ndarray:
+    """(P, 3) weight of the lumped line masses on the nodes of the mid-surface along each line.
+
+    The lines (node axes) run along edges of the mid-surface; the nodes at the mid-surface
+    (zeta = 0: the middle nodes of the through-thickness lines and the quadratic nodes between
+    them) that lie on a line carry its mass, one node per point where junction copies of a
+    point coincide (the ties pass a slave copy's share to its masters anyway).
+    """
+    mid = np.flatnonzero(np.abs(nodes.zeta) < 1e-9)
+    key = np.round(nodes.points[mid] / tol).astype(np.int64)
+    _, first = np.unique(key, axis=0, return_index=True)
+    ids = mid[np.sort(first)]
+    f = np.zeros((len(nodes.points), 3))
+    f[ids] = line_mass_forces(nodes.points[ids], structure.line_mass_segments, structure.line_mass_kg,
+                              gravity, tol=tol)
+    return f
+
+
 def _as_supports(supports) -> list:
     if isinstance(supports, Support):
         return [supports]
@@ -496,7 +539,8 @@ def solve_solid(
     supports : Support or sequence of Support
         See :func:`support_constraints` for how a selector acts through the thickness.
     loads : Loads
-        Self-weight (density x gravity per element), pressure on the top (+normal) face of
+        Self-weight (density x gravity per element, and the structure's lumped line masses
+        on the mid-surface nodes along their lines), pressure on the top (+normal) face of
         every panel acting against the normal, point loads spread over the through-thickness
         line of the mid-surface node nearest the given point (consistent weights).
     mesh_size : float
@@ -518,8 +562,8 @@ def solve_solid(
         'von_mises_max_pa' (largest at the element's corners), 'von_mises_top_pa' /
         'von_mises_bottom_pa' (largest at the top / bottom corners of the element's column of
         prisms: the extreme fibres), 'utilisation' (corner maximum / strength), 'part',
-        'kind', 'thickness_m', 'layer'. ``von_mises_max`` and ``utilisation_max`` are the
-        largest corner values. solver: name, relative_residual, backward_error,
+        'kind' and 'part_kind' (0 panel, 1 wall), 'thickness_m', 'layer'. ``von_mises_max``
+        and ``utilisation_max`` are the largest corner values. solver: name, relative_residual, backward_error,
         refinement_steps, element, layers, constrained_dofs, oblique_nodes, tied_nodes.
     """
     from skfem import Basis, ElementTetP1, ElementTetP2, FacetBasis, LinearForm, MeshTet
@@ -598,6 +642,8 @@ def solve_solid(
             d = np.linalg.norm(nodes.proj - solid.mid.points[m_node], axis=1)
             ids = np.flatnonzero(d <= 1e-9 * size)
             f[ids] += _line_weights(nodes, ids)[:, None] * loads.point_loads[k, 3:][None, :]
+    if len(structure.line_mass_kg) and np.any(line_mass_gravity(loads)):
+        f += _lumped_forces(structure, nodes, line_mass_gravity(loads), tol=1e-6 * size)
     f = f.ravel()
     applied = f.reshape(-1, 3).sum(axis=0)
     timings["assemble"] = time.perf_counter() - t0
@@ -740,6 +786,7 @@ def solve_solid(
             "utilisation": util,
             "part": solid.tet_part,
             "kind": structure.kind[solid.tet_part],
+            "part_kind": structure.kind[solid.tet_part],
             "thickness_m": structure.thickness[solid.tet_part],
             "layer": solid.tet_layer,
         },
