@@ -340,3 +340,31 @@ def test_singular_points_of_panel_boxes():
         want = m.vertices[v] - [0.0, 0.0, 0.05]
         assert np.allclose(np.sort(s.points[s.kinds == kind], axis=0), np.sort(want, axis=0), atol=1e-12)
     assert len(s.kinds) == len(two) + 6 + m.n_vertices  # nothing else (a flat net has no reflex corner)
+
+
+def test_load_combinations_carry_the_joints_mass(dome_boxes):
+    # The joints' mass is lumped on their axes, outside the plates' tractions: a combination of
+    # factored cases must carry it too. EN 1990 (6.10): 1.35 x dead + 1.5 x an imposed case;
+    # the reactions of the combination equal 1.35 x the bill's weight + 1.5 x the imposed load.
+    from hexfem.fabrication import bill_of_materials
+    from hexfem.fem.combinations import Combination, LoadSet
+    from hexfem.fem.loading import load_case
+    from hexfem.fem.multiload import solve_load_set
+
+    net, fab, bx = dome_boxes
+    bill = bill_of_materials(fab)["total_mass_kg"]
+    st = bx.structure
+    dead, roof = load_case("dead", ["self-weight"]), load_case("roof", ["imposed:400"])
+    comb = Combination("ULS", "uls", (("dead", 1.35), ("roof", 1.5)))
+    ls = LoadSet((dead, roof), (comb,))
+    sup = [parse_support(st.mesh, "corners:pinned", corners=net.corner_vertices)]
+    from hexfem.fem.meshing import mesh_parts
+
+    out = solve_load_set(st, sup, ls, surface=mesh_parts(st.mesh, mesh_size=0.08))
+    res = out.results["ULS"]
+    # the imposed load: 400 N per m^2 of plan over the panels (the walls add no plan area)
+    panels = st.kind == PART_PANEL
+    plan = float(np.abs(st.mesh.face_vector_areas[panels, 2]).sum())
+    expected = 1.35 * bill * G_ACC + 1.5 * 400.0 * plan
+    assert res.reaction_total[2] == pytest.approx(expected, rel=1e-9)
+    assert ls.resolve(comb, st).total(st)[2] == pytest.approx(-expected, rel=1e-12)
