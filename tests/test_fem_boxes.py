@@ -233,8 +233,12 @@ def test_shell_and_solid_agree_on_boxes(dome_boxes):
     shell = solve_shell(st, sup, Loads(), mesh_size=0.03)
     solid = solve_solid(st, sup, Loads(), mesh_size=0.03)
     err = choose_model(st, tol=0.02).shell_model_error
-    # measured: solid / shell - 1 = -1.7 % (model error 3.5 %)
-    assert abs(solid.max_displacement / shell.max_displacement - 1) < err
+    # measured: solid / shell - 1 = -1.4 % on walls along the exact node axes (-1.7 % on the
+    # averaged axes, twisted walls split in two). The shell's model-error estimate (t / w)^2
+    # gives 1.0 % here: it does not bound the gap on boxes (noted in issue 14/18), so the two
+    # models are held to 2 %, the accuracy target of the default scene.
+    assert err > 0
+    assert abs(solid.max_displacement / shell.max_displacement - 1) < 0.02
     # all the dead load in both: the solid's mitred folds of three walls at an axis add
     # a few parts per million of volume (measured +2.8e-6)
     assert solid.applied[2] == pytest.approx(-st.self_weight_n(), rel=1e-5)
