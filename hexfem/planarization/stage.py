@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ from ..net.polymesh import PolyMesh
 from .convexity import FaceConvexity, face_convexity
 from .local_global import _global_step, _plane_fit, local_global
 from .problem import _check_fixed_coplanar, _prepare, _Problem
+from .solver import Model, solve
 
 __all__ = [
     "Planarized",
@@ -33,14 +35,6 @@ log = logging.getLogger("hexfem")
 #: Default planarity tolerance: largest corner-to-plane distance / mean edge length.
 DEFAULT_TOL = 1e-9
 
-# Augmented Lagrangian parameters (scaled units: lengths in mean edges, weights of mean 1).
-KAPPA0 = 1e3  # initial penalty
-KAPPA_MAX = 1e6  # beyond it round-off in kappa * c (~1e-16 kappa) spoils the multipliers
-KAPPA_GROWTH = 10.0  # penalty increase when |c| did not fall by DECREASE
-DECREASE = 0.25
-MAX_INNER = 50  # inner steps before an outer update is forced
-C_FLOOR = 1e-12  # constraint violation (mean edges) treated as round-off
-STALL = 40  # iterations without halving the stationarity (once planar) before giving up
 
 
 # ====================================================================== result
@@ -169,97 +163,7 @@ class Planarized:
 
 
 
-# ====================================================================== constrained model
-class _Model:
-    """Objective, constraints and derivatives on x = (free q_i; per face n_j, e_j).
-
-    Corner constraint: ``n_j . (q_i - r_j) + e_j = 0`` with r_j the face's fixed reference
-    point (so that e_j stays O(1)); normalisation: ``(|n_j|^2 - 1) / 2 = 0``.
-    """
-
-    def __init__(self, prob: _Problem):
-        mesh = prob.mesh
-        self.prob = prob
-        self.vi, self.fj = mesh.face_indices, mesh.halfedge_face
-        self.N, self.F, self.M = mesh.n_vertices, mesh.n_faces, mesh.face_indices.size
-        self.fid = -np.ones(self.N, dtype=np.int64)
-        self.fid[prob.free] = np.arange(int(prob.free.sum()))
-        self.nq = 3 * int(prob.free.sum())
-        self.nx = self.nq + 4 * self.F
-        self.nc = self.M + self.F
-        self.cfree = prob.free[self.vi]
-        self.qcol = (3 * self.fid[self.vi[self.cfree]])[:, None] + np.arange(3)  # (Mf, 3)
-        self.ncol = (self.nq + 4 * np.arange(self.F))[:, None] + np.arange(3)  # (F, 3)
-        self.ecol = self.nq + 4 * np.arange(self.F) + 3
-        if prob.lap is not None:
-            self.LtL = sp.csr_matrix(prob.lap.T @ prob.lap)
-            fi = np.flatnonzero(prob.free)
-            self.H_fair = 2 * prob.fairness * sp.kron(self.LtL[fi][:, fi], sp.identity(3))
-        else:
-            self.LtL = self.H_fair = None
-
-    def split(self, x):
-        q = self.prob.p.copy()
-        q[self.prob.free] = x[: self.nq].reshape(-1, 3)
-        planes = x[self.nq :].reshape(-1, 4)
-        return q, planes[:, :3], planes[:, 3]
-
-    def pack(self, q, n, e):
-        return np.concatenate([q[self.prob.free].ravel(), np.column_stack([n, e]).ravel()])
-
-    def objective(self, q) -> float:
-        prob = self.prob
-        dq = q - prob.p
-        f = float(np.sum(prob.w * np.einsum("ij,ij->i", dq, dq)))
-        if self.LtL is not None:
-            lq = prob.lap @ q
-            f += prob.fairness * float(np.sum(lq * lq))
-        return f
-
-    def gradient(self, q) -> np.ndarray:
-        prob = self.prob
-        g = 2 * prob.w[:, None] * (q - prob.p)
-        if self.LtL is not None:
-            g += 2 * prob.fairness * (self.LtL @ q)
-        out = np.zeros(self.nx)
-        out[: self.nq] = g[prob.free].ravel()
-        return out
-
-    def constraints(self, q, n, e) -> np.ndarray:
-        rel = q[self.vi] - self.prob.ref[self.fj]
-        corner = np.einsum("ij,ij->i", n[self.fj], rel) + e[self.fj]
-        return np.concatenate([corner, 0.5 * (np.einsum("ij,ij->i", n, n) - 1.0)])
-
-    def jacobian(self, q, n) -> sp.csr_matrix:
-        M, F, fj, cf = self.M, self.F, self.fj, self.cfree
-        rel = q[self.vi] - self.prob.ref[fj]
-        m = np.arange(M)
-        rows = np.concatenate(
-            [np.repeat(m[cf], 3), np.repeat(m, 3), m, np.repeat(M + np.arange(F), 3)]
-        )
-        cols = np.concatenate(
-            [self.qcol.ravel(), self.ncol[fj].ravel(), self.ecol[fj], self.ncol.ravel()]
-        )
-        vals = np.concatenate([n[fj[cf]].ravel(), rel.ravel(), np.ones(M), n.ravel()])
-        return sp.csr_matrix((vals, (rows, cols)), shape=(self.nc, self.nx))
-
-    def hessian(self, y, exact: bool, shift: float) -> sp.csr_matrix:
-        """Hessian of f + y . c (exact) or of f alone (Gauss-Newton), plus ``shift * I``."""
-        diag = np.full(self.nx, shift)
-        diag[: self.nq] += np.repeat(2 * self.prob.w[self.prob.free], 3)
-        if exact:
-            diag[self.ncol.ravel()] += np.repeat(y[self.M :], 3)
-        H = sp.diags(diag, format="csr")
-        if self.H_fair is not None:
-            H = H + sp.block_diag([self.H_fair, sp.csr_matrix((4 * self.F, 4 * self.F))])
-        if exact:
-            cf = self.cfree
-            rows, cols = self.qcol.ravel(), self.ncol[self.fj[cf]].ravel()
-            off = sp.csr_matrix((np.repeat(y[: self.M][cf], 3), (rows, cols)), shape=H.shape)
-            H = H + off + off.T
-        return sp.csr_matrix(H)
-
-
+# ====================================================================== linear algebra
 def _factor_spd(A: sp.spmatrix):
     """Symmetric LU without pivoting (LDL^T); None unless every pivot is positive."""
     if A.shape[0] == 0:
@@ -285,99 +189,65 @@ def _solve_spd(A: sp.csr_matrix, rhs: np.ndarray, info: dict) -> np.ndarray | No
     return x if np.all(np.isfinite(x)) else None
 
 
-def _auglag(model: _Model, x, *, tol, optimality_tol, max_iter, monitor):
-    """Augmented Lagrangian method with Newton / Gauss-Newton inner steps.
+class _Pardiso:
+    """pardiso's Cholesky (mtype 2) keeping its ordering and symbolic analysis while the
+    sparsity pattern stays the same (every step of one planarization)."""
 
-    For fixed multipliers lam and penalty kappa, ``L_A = f + lam . c + kappa/2 |c|^2`` is
-    decreased by damped Newton steps: with the exact Hessian of L_A while it is positive
-    definite (quadratic convergence near a minimum), else with its Gauss-Newton part
-    ``H_f + kappa J^T J`` (positive definite), and an Armijo line search on L_A. When the
-    inner gradient is small the multipliers are updated (lam += kappa c) if the constraint
-    violation fell by a factor 4, otherwise kappa grows tenfold (Bertsekas 1982; Nocedal &
-    Wright 2006, Alg. 17.4). The method needs no constraint qualification; the corner
-    constraints lack one on nearly flat meshes.
+    def __init__(self) -> None:
+        import pypardiso
+
+        self.solver = pypardiso.PyPardisoSolver(mtype=2)
+        self.solver.set_iparm(12, 0)  # CSR input
+        self.pattern: tuple[np.ndarray, np.ndarray] | None = None
+
+    def factor_solve(self, upper: sp.csr_matrix, rhs: np.ndarray) -> np.ndarray | None:
+        from pypardiso.pardiso_wrapper import PyPardisoError
+
+        solver, zero = self.solver, np.zeros((upper.shape[0], 1))
+        same = (self.pattern is not None and np.array_equal(self.pattern[0], upper.indptr)
+                and np.array_equal(self.pattern[1], upper.indices))
+        try:
+            if not same:
+                solver.set_phase(11)  # ordering and symbolic factorisation
+                solver._call_pardiso(upper, zero)
+                self.pattern = (upper.indptr.copy(), upper.indices.copy())
+            solver.set_phase(22)  # numerical factorisation: fails unless positive definite
+            solver._call_pardiso(upper, zero)
+            solver.set_phase(33)
+            return solver._call_pardiso(upper, np.asfortranarray(rhs.reshape(-1, 1))).ravel()
+        except PyPardisoError:
+            return None
+
+
+_PARDISO = threading.local()  # one solver per thread (pardiso is not re-entrant)
+PARDISO_MIN_SIZE = 2000  # below this SuperLU is faster than pardiso's threads
+
+
+def _factor_solve(full: sp.csr_matrix, upper: sp.csr_matrix, rhs: np.ndarray,
+                  info: dict) -> np.ndarray | None:
+    """Solve ``full x = rhs`` if it is positive definite, else None.
+
+    Large systems use pardiso's Cholesky, reusing the symbolic analysis across the steps of
+    one solve (the pattern is fixed); small ones, or without pypardiso, :func:`_solve_spd`.
     """
-    lam = np.zeros(model.nc)
-    kappa, c_target = KAPPA0, np.inf
-    info = {"newton_steps": 0, "gauss_newton_steps": 0, "multiplier_updates": 0,
-            "penalty_increases": 0, "backtracks": 0, "factorizations": 0}
-    stationarity, iterations, inner_steps = np.inf, 0, 0
-    skip = skip_next = 0  # after a failed Newton attempt, skip 1, 3, 7... attempts
-    best = (np.inf, 0)  # best stationarity so far and its iteration
-
-    def evaluate(xv):
-        q, n, e = model.split(xv)
-        c = model.constraints(q, n, e)
-        return q, n, c, model.objective(q) + float(lam @ c) + 0.5 * kappa * float(c @ c)
-
-    q, n, c, la = evaluate(x)
-    for iterations in range(1, max_iter + 1):
-        J = model.jacobian(q, n)
-        y = lam + kappa * c
-        grad = model.gradient(q) + J.T @ y
-        JtJ = kappa * sp.csr_matrix(J.T @ J)
-        damping = 1e-10 * kappa
-        dx, exact = None, skip == 0
-        if exact:  # Newton step if the exact Hessian of L_A is positive definite
-            dx = _solve_spd(model.hessian(y, True, damping) + JtJ, -grad, info)
-            exact = dx is not None
-            skip = skip_next = 0 if exact else 2 * skip_next + 1
-        else:
-            skip -= 1
-        while dx is None and damping < 1e6:  # Gauss-Newton: positive definite but for round-off
-            dx = _solve_spd(model.hessian(y, False, damping) + JtJ, -grad, info)
-            damping = max(1e-8, 100 * damping)
-        if dx is None or not np.all(np.isfinite(grad)):
-            log.warning("planarize: no usable step at iteration %d", iterations)
-            break
-        slope = float(grad @ dx)
-        alpha = 1.0
-        while True:  # Armijo backtracking on L_A
-            xt = x + alpha * dx
-            qt, nt, ct, lat = evaluate(xt)
-            if lat <= la + 1e-4 * alpha * slope or alpha < 1e-8:
-                break
-            if abs(slope) <= 1e-13 * max(1.0, abs(la)):
-                xt = x + dx  # the decrease is below the round-off of L_A: take the full step
-                qt, nt, ct, lat = evaluate(xt)
-                alpha = 1.0
-                break
-            alpha *= 0.5
-            info["backtracks"] += 1
-        x, q, n, c, la = xt, qt, nt, ct, lat
-        info["newton_steps" if exact else "gauss_newton_steps"] += 1
-        inner_steps += 1
-        # -------------------------------------------- outer update of lam or kappa
-        J = model.jacobian(q, n)
-        g = model.gradient(q)
-        inner = float(np.max(np.abs(g + J.T @ (lam + kappa * c)), initial=0.0))
-        c_inf = float(np.max(np.abs(c), initial=0.0))
-        if (inner <= max(0.5 * optimality_tol, 0.1 * kappa * c_inf) or alpha < 1e-8
-                or inner_steps >= MAX_INNER):
-            if c_inf > c_target and c_inf > C_FLOOR and kappa < KAPPA_MAX:
-                kappa = min(KAPPA_MAX, kappa * KAPPA_GROWTH)
-                info["penalty_increases"] += 1
-            else:
-                lam = lam + kappa * c
-                c_target = DECREASE * c_inf
-                info["multiplier_updates"] += 1
-            inner_steps = 0
-            skip = skip_next = 0
-            q, n, c, la = evaluate(x)
-        stationarity = float(np.max(np.abs(g + J.T @ lam), initial=0.0))
-        pl = monitor(iterations, x, stationarity)
-        log.debug("planarize %d: planarity %.3g stationarity %.3g inner %.3g step %.3g "
-                  "kappa %.0e %s", iterations, pl, stationarity, inner, alpha, kappa,
-                  "newton" if exact else "gauss-newton")
-        if pl <= tol and stationarity <= optimality_tol:
-            break
-        if stationarity < 0.5 * best[0]:
-            best = (stationarity, iterations)
-        elif pl <= tol and iterations - best[1] >= STALL:
-            info["stalled"] = True  # planar, but the gradient stopped falling: round-off floor
-            break
-    info["kappa"] = kappa
-    return x, lam, iterations, stationarity, info
+    if full.shape[0] >= PARDISO_MIN_SIZE:
+        solver = getattr(_PARDISO, "solver", False)
+        if solver is False:
+            try:
+                solver = _Pardiso()
+            except ImportError:  # not installed (non-x86): SuperLU
+                solver = None
+            _PARDISO.solver = solver
+        if solver is not None:
+            info["factorizations"] += 1
+            x = solver.factor_solve(upper, rhs)
+            if x is None or not np.all(np.isfinite(x)):
+                return None
+            # pardiso's Cholesky stops at a non-positive pivot; a tiny one passes, so check
+            if np.linalg.norm(full @ x - rhs) > 1e-6 * np.linalg.norm(rhs):
+                return None
+            return x
+    return _solve_spd(full, rhs, info)
 
 
 # ====================================================================== the stage
@@ -468,7 +338,6 @@ def planarize(
                         "stationarity": float(st), "time_s": time.perf_counter() - t_start})
 
     record("start", 0, pl0, np.nan)
-    model = _Model(prob)
     q = prob.p.copy()
     warm_done = iterations = 0
     stationarity, solver_info = 0.0, {}
@@ -483,24 +352,28 @@ def planarize(
             record("warm", warm_done, _planarity(prob, q).max(), np.nan)
         t_warm = time.perf_counter() - t0
         t0 = time.perf_counter()
-        n, d = _plane_fit(prob, q)
-        x = model.pack(q, n, d + np.einsum("ij,ij->i", n, prob.ref))
+        model = Model(prob)
+        n, off = _plane_fit(prob, q)
+        e = off + np.einsum("ij,ij->i", n, prob.ref)
 
-        def monitor(k, xk, st):
-            pl = float(_planarity(prob, model.split(xk)[0]).max())
+        def monitor(k, d, pl, st):
             record("solve", k, pl, st)
-            return pl
 
-        x, _, iterations, stationarity, solver_info = _auglag(
-            model, x, tol=tol, optimality_tol=optimality_tol, max_iter=max_iter, monitor=monitor
+        info = {"factorizations": 0}
+
+        def factor_solve(full, upper, rhs):
+            return _factor_solve(full, upper, rhs, info)
+
+        d, n, e, _, iterations, stationarity, _, solver_info = solve(
+            model, q - prob.p, n, e, tol=tol, optimality_tol=optimality_tol,
+            max_iter=max_iter, monitor=monitor, factor=factor_solve,
         )
+        solver_info["factorizations"] = info["factorizations"]
         t_solve = time.perf_counter() - t0
-        q, n, e = model.split(x)
-        norm = np.linalg.norm(n, axis=1)
-        norm = np.where(norm > 0, norm, 1.0)
-        normals = n / norm[:, None]
+        q = prob.p + d
+        normals = n
         # n.(q - r) + e = 0 in scaled units  ->  n.x + d = 0 in metres, x = centre + h q
-        offsets = prob.h * e / norm - np.einsum("ij,ij->i", normals, prob.to_metres(prob.ref))
+        offsets = prob.h * e - np.einsum("ij,ij->i", normals, prob.to_metres(prob.ref))
 
     qm = prob.to_metres(q) if iterations else mesh.vertices.copy()
     qm[~prob.free] = mesh.vertices[~prob.free]  # bit-exact, not round-tripped via scaling
