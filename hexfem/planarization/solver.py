@@ -208,7 +208,14 @@ class Model:
         ``(H_qq - H_qp H_pp^-1 H_pq) dq = -g_q + H_qp H_pp^-1 g_p``. The exact Hessian adds
         the multiplier terms ``y_i [t_1 t_2 0]`` (vertex-normal coupling) and the curvature of
         the retraction ``-sum y c`` on the normal block; Gauss-Newton drops both. ``shift`` is
-        added to the whole diagonal. Returns None unless the Hessian is positive definite.
+        added to the whole diagonal.
+
+        Returns
+        -------
+        (dz, dplane, basis, slope, system) or None
+            Free displacement step, (F, 3) plane step (a_1, a_2, de), the tangent bases, the
+            directional derivative of L_A and the factorised :class:`_System`; None unless
+            the Hessian is positive definite.
         """
         t1, t2 = _plane_basis(n)
         T = np.stack([t1, t2], axis=1)  # (F, 2, 3) rows t1, t2
@@ -216,14 +223,13 @@ class Model:
         data = self.base.copy()
         if shift:
             data[self.pos_diag] += shift
-        rhs = np.zeros((self.N, 3))
-        parts = []
+        blocks, gp = [], []
         for g, (U, c, y) in zip(self.groups, ev):
             f, k = len(g.faces), g.k
             nf, Tf = n[g.faces], T[g.faces]
             gq += self.scatter(g, y[:, :, None] * nf[:, None, :])
             a = np.concatenate([np.einsum("fki,fai->fka", U, Tf), np.ones((f, k, 1))], axis=2)
-            gp = np.einsum("fk,fka->fa", y, a)
+            gp.append(np.einsum("fk,fka->fa", y, a))
             Hpp = kappa * np.einsum("fka,fkb->fab", a, a)
             if exact:
                 Hpp[:, :2, :2] -= np.einsum("fk,fk->f", y, c)[:, None, None] * np.eye(2)
@@ -244,22 +250,18 @@ class Model:
             for i in range(k):
                 K[:, 3 * i:3 * i + 3, 3 * i:3 * i + 3] += nn
             data += np.bincount(g.pos, weights=K.reshape(-1)[g.keep], minlength=self.nnz)
-            hg = np.einsum("fpq,fq->fp", Hinv, gp)
-            rhs += self.scatter(g, np.einsum("fpa,fp->fa", B, hg))
-            parts.append((Hinv, B, gp))
-        rhs -= gq
-        dz = factor(*self.matrices(data), self.free_part(rhs))
-        if dz is None:
+            blocks.append((Hinv, B, a, nf))
+        solve_q = factor(*self.matrices(data))
+        if solve_q is None:
             return None
-        dd = self.from_free(dz)
-        dplane = np.zeros((self.F, 3))
-        slope = float(self.free_part(gq) @ dz)
-        for g, (Hinv, B, gp) in zip(self.groups, parts):
-            dq = dd[g.verts].reshape(len(g.faces), -1)
-            dp = -np.einsum("fpq,fq->fp", Hinv, gp + np.einsum("fpa,fa->fp", B, dq))
-            dplane[g.faces] = dp
-            slope += float(np.sum(gp * dp))
-        return dz, dplane, (t1, t2), slope
+        system = _System(self, blocks, solve_q)
+        xq, xp = system.solve(-gq, [-x for x in gp])
+        if xq is None:
+            return None
+        dz = self.free_part(xq)
+        slope = float(self.free_part(gq) @ dz) + sum(float(np.sum(u * v)) for u, v in zip(gp, xp))
+        system.step = (xq, xp)
+        return dz, system.planes(xp), (t1, t2), slope, system
 
     @staticmethod
     def retract(n, e, dplane, basis, alpha: float):
@@ -286,6 +288,111 @@ class Model:
         return out
 
 
+class _System:
+    """The factorised Newton matrix A of L_A in (vertices; planes), planes eliminated.
+
+    Applies ``A^-1``, the constraint Jacobian J and its transpose, for the multiplier step of
+    :func:`kkt_step`.
+    """
+
+    def __init__(self, model: Model, blocks, solve_q):
+        self.model, self.blocks, self.solve_q = model, blocks, solve_q
+
+    def solve(self, rq: np.ndarray, rp: list):
+        """``A [xq; xp] = [rq; rp]`` with rq (N, 3) (fixed rows ignored), rp per group (f, 3)."""
+        m = self.model
+        rhs = rq.copy()
+        for g, (Hinv, B, _, _), r in zip(m.groups, self.blocks, rp):
+            rhs -= m.scatter(g, np.einsum("fpa,fp->fa", B, np.einsum("fpq,fq->fp", Hinv, r)))
+        z = self.solve_q(m.free_part(rhs))
+        if z is None or not np.all(np.isfinite(z)):
+            return None, None
+        xq = m.from_free(z)
+        xp = []
+        for g, (Hinv, B, _, _), r in zip(m.groups, self.blocks, rp):
+            dq = xq[g.verts].reshape(len(g.faces), -1)
+            xp.append(np.einsum("fpq,fq->fp", Hinv, r - np.einsum("fpa,fa->fp", B, dq)))
+        return xq, xp
+
+    def jac(self, xq: np.ndarray, xp: list) -> list:
+        """Linearised change of every corner constraint, per group (f, k)."""
+        return [np.einsum("fki,fi->fk", xq[g.verts], nf) + np.einsum("fka,fa->fk", a, x)
+                for g, (_, _, a, nf), x in zip(self.model.groups, self.blocks, xp)]
+
+    def jac_t(self, mu: list):
+        """``J^T mu``: (N, 3) vertex part and per-group (f, 3) plane part."""
+        m = self.model
+        rq = np.zeros((m.N, 3))
+        rp = []
+        for g, (_, _, a, nf), u in zip(m.groups, self.blocks, mu):
+            rq += m.scatter(g, u[:, :, None] * nf[:, None, :])
+            rp.append(np.einsum("fk,fka->fa", u, a))
+        return rq, rp
+
+    def kkt(self, gf: np.ndarray, ev, step, kappa: float, *, rtol: float = 1e-2,
+            max_cg: int = 20):
+        """The Newton step of the KKT conditions, from the factorised L_A matrix A.
+
+        The AL step solves ``A dx = -(g_f + J^T y)``; the KKT step ``W dx + J^T lam+ = -g_f``,
+        ``J dx = -c`` (W = A - kappa J^T J) is ``dx = -A^-1 (g_f + J^T mu)`` with
+        ``(J A^-1 J^T) mu = c - J A^-1 g_f`` and ``lam+ = mu - kappa c``. That system is solved
+        by conjugate gradients from ``mu = y`` with the preconditioner kappa: ``kappa J A^-1
+        J^T`` has its eigenvalues at 1 but for the few constraint combinations that J hardly
+        determines (nearly dependent corners), the ones on which the multiplier iteration
+        ``lam += kappa c`` crawls. Each CG step is one solve with the existing factorisation.
+
+        Returns (xq, xp, lam+ per group, cg iterations) or None.
+        """
+        v0q, v0p = self.solve(gf, [np.zeros_like(x) for x in step[1]])
+        if v0q is None:
+            return None
+        c = [item[1] for item in ev]
+        mu = [item[2].copy() for item in ev]
+        wq = -step[0] - v0q
+        wp = [-x - v for x, v in zip(step[1], v0p)]
+        r = [ci + jx for ci, jx in zip(c, self.jac(*step))]  # c + J dx_AL
+
+        def dot(u, v):
+            return float(sum(np.sum(a * b) for a, b in zip(u, v)))
+
+        r0 = max(float(np.abs(x).max(initial=0.0)) for x in r)
+        target = rtol * r0
+        z = [kappa * x for x in r]
+        pdir = [x.copy() for x in z]
+        rz = dot(r, z)
+        it = 0
+        for it in range(1, max_cg + 1):
+            aq, ap = self.solve(*self.jac_t(pdir))
+            if aq is None:
+                return None
+            sp_ = self.jac(aq, ap)
+            curv = dot(pdir, sp_)
+            if not curv > 0:
+                return None
+            step_len = rz / curv
+            mu = [u + step_len * v for u, v in zip(mu, pdir)]
+            wq = wq + step_len * aq
+            wp = [u + step_len * v for u, v in zip(wp, ap)]
+            r = [u - step_len * v for u, v in zip(r, sp_)]
+            if max(float(np.abs(x).max(initial=0.0)) for x in r) <= target:
+                break
+            z = [kappa * x for x in r]
+            rz_new = dot(r, z)
+            pdir = [u + (rz_new / rz) * v for u, v in zip(z, pdir)]
+            rz = rz_new
+        xq = -(v0q + wq)
+        xp = [-(u + v) for u, v in zip(v0p, wp)]
+        lam = [u - kappa * ci for u, ci in zip(mu, c)]
+        return xq, xp, lam, it
+
+    def planes(self, xp: list) -> np.ndarray:
+        """Per-group plane parts -> (F, 3)."""
+        out = np.zeros((self.model.F, 3))
+        for g, x in zip(self.model.groups, xp):
+            out[g.faces] = x
+        return out
+
+
 def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, factor):
     """Augmented Lagrangian method with Newton / Gauss-Newton inner steps.
 
@@ -309,8 +416,8 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
     monitor : callable
         ``monitor(k, d, planarity, stationarity)`` after every iteration.
     factor : callable
-        ``factor(full, upper, rhs) -> x`` solving ``full x = rhs`` (``upper`` is its upper
-        triangle), or None unless the matrix is positive definite.
+        ``factor(full, upper) -> solve`` with ``solve(b) -> x`` for ``full x = b`` (``upper``
+        is its upper triangle), or None unless the matrix is positive definite.
 
     Returns
     -------
@@ -325,6 +432,7 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
     best = (np.inf, 0)  # best stationarity so far and its iteration
 
     ev, la = model.evaluate(d, n, e, lam, kappa)
+    kkt_ok = False
     for iterations in range(1, max_iter + 1):
         damping = 1e-10 * kappa
         res, exact = None, skip == 0
@@ -340,7 +448,27 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
         if res is None:
             log.warning("planarize: no usable step at iteration %d", iterations)
             break
-        dz, dplane, basis, slope = res
+        dz, dplane, basis, slope, system = res
+        if exact and kkt_ok:
+            trial = _try_kkt(model, system, d, n, e, ev, basis, kappa, stationarity)
+            if trial is not None:
+                d, n, e, lam_new, cg = trial
+                for g, u in zip(model.groups, lam_new):
+                    lam[g.corners] = u
+                info["kkt_steps"] = info.get("kkt_steps", 0) + 1
+                info["cg_iterations"] = info.get("cg_iterations", 0) + cg
+                info["newton_steps"] += 1
+                ev, la = model.evaluate(d, n, e, lam, kappa)
+                inner_steps = 0
+                c_target = DECREASE * model.violation(ev)
+                stationarity = model.stationarity(d, n, e, lam)
+                planarity = float(model.planarity(d).max(initial=0.0))
+                monitor(iterations, d, planarity, stationarity)
+                log.debug("planarize %d: planarity %.3g stationarity %.3g kkt step (%d cg) kappa "
+                          "%.0e", iterations, planarity, stationarity, cg, kappa)
+                if planarity <= tol and stationarity <= optimality_tol:
+                    break
+                continue
         alpha = 1.0
         while True:  # Armijo backtracking on L_A
             dt = d + alpha * model.from_free(dz)
@@ -362,6 +490,7 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
         # -------------------------------------------- outer update of lam or kappa
         inner = model.lagrangian_gradient(d, n, ev, 2)
         c_inf = model.violation(ev)
+        kkt_ok = exact and alpha == 1.0
         if (inner <= max(0.5 * optimality_tol, 0.1 * kappa * c_inf) or alpha < 1e-8
                 or inner_steps >= MAX_INNER):
             if c_inf > c_target and c_inf > C_FLOOR and kappa < KAPPA_MAX:
@@ -390,3 +519,26 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
             break
     info["kappa"] = kappa
     return d, n, e, lam, iterations, stationarity, planarity, info
+
+
+def _try_kkt(model: Model, system: _System, d, n, e, ev, basis, kappa, stationarity):
+    """A KKT (SQP) step from the AL factorisation, kept if it halves both the constraint
+    violation and the Lagrangian gradient; else None (the caller takes the AL step)."""
+    gf = model.objective_gradient(d)
+    out = system.kkt(gf, ev, system.step, kappa)
+    if out is None:
+        return None
+    xq, xp, lam_new, cg = out
+    dt = d + xq * model.free_flat.reshape(-1, 3)
+    nt, et = model.retract(n, e, system.planes(xp), basis, 1.0)
+    lam_full = np.zeros(model.M)
+    for g, u in zip(model.groups, lam_new):
+        lam_full[g.corners] = u
+    evt, _ = model.evaluate(dt, nt, et, lam_full, 0.0)
+    c_now, c_new = model.violation(ev), model.violation(evt)
+    st_new = model.stationarity(dt, nt, et, lam_full)
+    if not (c_new <= 0.5 * c_now or c_new <= C_FLOOR):
+        return None
+    if not (st_new <= 0.5 * stationarity):
+        return None
+    return dt, nt, et, lam_new, cg

@@ -179,16 +179,6 @@ def _factor_spd(A: sp.spmatrix):
     return lu if bool(np.all(np.isfinite(d)) and np.all(d > 0)) else None
 
 
-def _solve_spd(A: sp.csr_matrix, rhs: np.ndarray, info: dict) -> np.ndarray | None:
-    """Solve A x = rhs if A is positive definite (all LDL^T pivots positive), else None."""
-    info["factorizations"] += 1
-    lu = _factor_spd(A)
-    if lu is None:
-        return None
-    x = lu.solve(rhs)
-    return x if np.all(np.isfinite(x)) else None
-
-
 class _Pardiso:
     """pardiso's Cholesky (mtype 2) keeping its ordering and symbolic analysis while the
     sparsity pattern stays the same (every step of one planarization)."""
@@ -200,12 +190,15 @@ class _Pardiso:
         self.solver.set_iparm(12, 0)  # CSR input
         self.pattern: tuple[np.ndarray, np.ndarray] | None = None
 
-    def factor_solve(self, upper: sp.csr_matrix, rhs: np.ndarray) -> np.ndarray | None:
+    def factor(self, upper: sp.csr_matrix) -> bool:
+        """Numerical factorisation (the analysis only when the pattern changed); False
+        unless positive definite."""
         from pypardiso.pardiso_wrapper import PyPardisoError
 
         solver, zero = self.solver, np.zeros((upper.shape[0], 1))
         same = (self.pattern is not None and np.array_equal(self.pattern[0], upper.indptr)
                 and np.array_equal(self.pattern[1], upper.indices))
+        self.upper = upper
         try:
             if not same:
                 solver.set_phase(11)  # ordering and symbolic factorisation
@@ -213,23 +206,30 @@ class _Pardiso:
                 self.pattern = (upper.indptr.copy(), upper.indices.copy())
             solver.set_phase(22)  # numerical factorisation: fails unless positive definite
             solver._call_pardiso(upper, zero)
-            solver.set_phase(33)
-            return solver._call_pardiso(upper, np.asfortranarray(rhs.reshape(-1, 1))).ravel()
         except PyPardisoError:
-            return None
+            self.pattern = None
+            return False
+        return True
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Solve with the last factorisation."""
+        self.solver.set_phase(33)
+        return self.solver._call_pardiso(self.upper, np.asfortranarray(rhs.reshape(-1, 1))).ravel()
 
 
 _PARDISO = threading.local()  # one solver per thread (pardiso is not re-entrant)
 PARDISO_MIN_SIZE = 2000  # below this SuperLU is faster than pardiso's threads
 
 
-def _factor_solve(full: sp.csr_matrix, upper: sp.csr_matrix, rhs: np.ndarray,
-                  info: dict) -> np.ndarray | None:
-    """Solve ``full x = rhs`` if it is positive definite, else None.
+def _factorize(full: sp.csr_matrix, upper: sp.csr_matrix, info: dict):
+    """Factorise ``full`` if it is positive definite: a function solving ``full x = b``, or None.
 
     Large systems use pardiso's Cholesky, reusing the symbolic analysis across the steps of
-    one solve (the pattern is fixed); small ones, or without pypardiso, :func:`_solve_spd`.
+    one solve (the pattern is fixed); small ones, or without pypardiso, :func:`_factor_spd`.
+    A solution whose residual exceeds 1e-6 of the right-hand side counts as a failure.
     """
+    info["factorizations"] += 1
+    solver = None
     if full.shape[0] >= PARDISO_MIN_SIZE:
         solver = getattr(_PARDISO, "solver", False)
         if solver is False:
@@ -238,16 +238,22 @@ def _factor_solve(full: sp.csr_matrix, upper: sp.csr_matrix, rhs: np.ndarray,
             except ImportError:  # not installed (non-x86): SuperLU
                 solver = None
             _PARDISO.solver = solver
-        if solver is not None:
-            info["factorizations"] += 1
-            x = solver.factor_solve(upper, rhs)
-            if x is None or not np.all(np.isfinite(x)):
-                return None
-            # pardiso's Cholesky stops at a non-positive pivot; a tiny one passes, so check
-            if np.linalg.norm(full @ x - rhs) > 1e-6 * np.linalg.norm(rhs):
-                return None
-            return x
-    return _solve_spd(full, rhs, info)
+    if solver is not None:
+        if not solver.factor(upper):
+            return None
+        raw = solver.solve
+    else:
+        lu = _factor_spd(full)
+        if lu is None:
+            return None
+        raw = lu.solve
+
+    def solve(b: np.ndarray) -> np.ndarray | None:
+        x = raw(b)
+        ok = np.all(np.isfinite(x)) and np.linalg.norm(full @ x - b) <= 1e-6 * np.linalg.norm(b)
+        return x if ok else None
+
+    return solve
 
 
 # ====================================================================== the stage
@@ -361,12 +367,12 @@ def planarize(
 
         info = {"factorizations": 0}
 
-        def factor_solve(full, upper, rhs):
-            return _factor_solve(full, upper, rhs, info)
+        def factorize(full, upper):
+            return _factorize(full, upper, info)
 
         d, n, e, _, iterations, stationarity, _, solver_info = solve(
             model, q - prob.p, n, e, tol=tol, optimality_tol=optimality_tol,
-            max_iter=max_iter, monitor=monitor, factor=factor_solve,
+            max_iter=max_iter, monitor=monitor, factor=factorize,
         )
         solver_info["factorizations"] = info["factorizations"]
         t_solve = time.perf_counter() - t0
