@@ -449,7 +449,7 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
             log.warning("planarize: no usable step at iteration %d", iterations)
             break
         dz, dplane, basis, slope, system = res
-        if exact and kkt_ok:
+        if kkt_ok:
             trial = _try_kkt(model, system, d, n, e, ev, basis, kappa, stationarity)
             if trial is not None:
                 d, n, e, lam_new, cg = trial
@@ -490,7 +490,7 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
         # -------------------------------------------- outer update of lam or kappa
         inner = model.lagrangian_gradient(d, n, ev, 2)
         c_inf = model.violation(ev)
-        kkt_ok = exact and alpha == 1.0
+        kkt_ok = alpha == 1.0
         if (inner <= max(0.5 * optimality_tol, 0.1 * kappa * c_inf) or alpha < 1e-8
                 or inner_steps >= MAX_INNER):
             if c_inf > c_target and c_inf > C_FLOOR and kappa < KAPPA_MAX:
@@ -537,6 +537,8 @@ def _try_kkt(model: Model, system: _System, d, n, e, ev, basis, kappa, stationar
     evt, _ = model.evaluate(dt, nt, et, lam_full, 0.0)
     c_now, c_new = model.violation(ev), model.violation(evt)
     st_new = model.stationarity(dt, nt, et, lam_full)
+    log.debug("   kkt trial: cg %d  violation %.3g -> %.3g  stationarity %.3g -> %.3g", cg,
+              c_now, c_new, stationarity, st_new)
     if not (c_new <= 0.5 * c_now or c_new <= C_FLOOR):
         return None
     if not (st_new <= 0.5 * stationarity):
