@@ -13,7 +13,12 @@ Two support cases:
   different local minimum than Newton; the rows show it through the position difference,
   the potential energy and the stability (negative stiffness modes) of each state.
 
-Usage: python bench/bench_formfind.py [--quick] [--tol 1e-8]
+A last row (issue 20): Newton on the n = 90 net on its six corner vertices (stretch, shear
+and bend springs, rest-length factor 1, residual 1e-10) against one force-density sparse
+solve of the same net (the linear system of its stretch springs with q = K), both timed in
+this process (medians of three).
+
+Usage: python bench/bench_formfind.py [--quick] [--tol 1e-8] [--only-fd]
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
 from common import growth_exponent, write_results  # noqa: E402
 
 from hexfem import hexagon_net  # noqa: E402
@@ -81,11 +87,51 @@ def run_case(n: int, supports: str, tol: float) -> list[dict]:
     return rows
 
 
+def newton_against_force_density(n: int = 90, repeat: int = 3) -> dict:
+    """Newton form finding of the corner-supported net against one force-density solve."""
+    from hexfem.linalg import linear_solve
+
+    mesh = hexagon_net(n).mesh
+    times, res = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = form_find(mesh, supports="corners", tol=1e-10, check_stability=False)
+        times.append(time.perf_counter() - t0)
+    s = res.springs
+    free = np.ones(mesh.n_vertices, bool)
+    free[res.supports] = False
+    c = s.incidence[np.flatnonzero(s.kind == 0)]
+    lap = (c.T @ sp.diags(s.stiffness[s.kind == 0]) @ c).tocsr()[free][:, free]
+    rhs = -9.81 * res.masses[free]
+    fd = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        linear_solve(lap, rhs)
+        fd.append(time.perf_counter() - t0)
+    t_newton, t_fd = float(np.median(times)), float(np.median(fd))
+    row = {
+        "n": n, "supports": "corners", "vertices": mesh.n_vertices, "springs": s.n_springs,
+        "newton_time_s": t_newton, "newton_times_s": times, "iterations": res.iterations,
+        "residual_rel": res.residual_rel, "converged": res.converged,
+        "force_density_solve_s": t_fd, "force_density_times_s": fd,
+        "time_ratio_to_force_density_solve": t_newton / t_fd,
+    }
+    print(f"corners n={n} newton {t_newton:.3f} s ({res.iterations} it, residual "
+          f"{res.residual_rel:.1e}) = {t_newton / t_fd:.0f} x one force-density solve "
+          f"({t_fd * 1e3:.1f} ms)", flush=True)
+    return row
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="n = 9, 18, 30 only")
     parser.add_argument("--tol", type=float, default=1e-8, help="tolerance of dr and rk4 (default 1e-8)")
+    parser.add_argument("--only-fd", action="store_true", help="only the row against force density")
     args = parser.parse_args()
+    fd_row = newton_against_force_density()
+    if args.only_fd:
+        write_results("formfind_vs_force_density", {"rows": [fd_row]})
+        return
     ns = [9, 18, 30] if args.quick else [9, 18, 30, 45, 60, 90]
     corner_ns = [n for n in ns if n <= 45]
     t0 = time.perf_counter()
@@ -116,6 +162,7 @@ def main() -> None:
             "corners_max_position_difference_m": max((r["position_error_m"] for r in corners), default=None),
             "corners_all_stable": all(r["negative_modes"] == 0 for r in corners),
             "bench_time_s": time.perf_counter() - t0,
+            "newton_vs_force_density": fd_row,
             "rows": rows,
         },
     )

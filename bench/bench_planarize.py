@@ -10,8 +10,19 @@ like form-found shells) it runs, in this process:
   with a growing one (kappa = 1, x1.5 per iteration): time to reach 1e-6 (None if never,
   within the iteration / time cap) and its closeness, as a ratio to planarize's optimum.
 
-Writes bench/results/planarize.json. Default run: about a minute on 2 cores.
-Usage: python bench/bench_planarize.py [--n 9 18 36] [--cap-s 20]
+Two more sets of rows (issue 20), each against a reference run in this process:
+
+- ``formfound``: the default form-found net (``form_find(hexagon_net(90).mesh)``: stretch,
+  shear and bend springs at rest length, hung from its six corner vertices): planarize to
+  1e-9 against 100 plain local-global iterations (kappa = 1e4, no callback) on the same net,
+  with both objectives;
+- ``deep``: the deep corner-supported force-density nets (n = 30, 60; linear stretch springs,
+  equal weights, 1.5 m rise on the 6 m triangle; free and with the six supports fixed), the
+  former solver's hard cases: iterations, planarity, stationarity, time against the same
+  local-global reference.
+
+Writes bench/results/planarize.json. Default run: about two minutes on 2 cores.
+Usage: python bench/bench_planarize.py [--n 9 18 36] [--cap-s 20] [--only formfound deep]
 """
 
 from __future__ import annotations
@@ -30,6 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hexfem import GeometryWarning, hexagon_net  # noqa: E402
+from hexfem.formfinding import form_find  # noqa: E402
 from hexfem.planarization import local_global, planarize  # noqa: E402
 
 TARGET = 1e-6
@@ -108,13 +120,91 @@ def run_local_global(mesh, *, kappa, growth, cap_s, max_iter):
     }
 
 
+def _median_time(fn, repeat):
+    times, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times)), times, out
+
+
+def against_local_global(mesh, *, fixed=None, repeat=3):
+    """planarize to 1e-9 and 100 plain local-global iterations, alternated, medians."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        t_al, times_al, r = _median_time(
+            lambda: planarize(mesh, fixed=fixed, on_fail="warn"), repeat)
+        t_lg, times_lg, (q, k) = _median_time(
+            lambda: local_global(mesh, fixed=fixed, kappa=1e4, max_iter=100), repeat)
+    lg_planarity = float(mesh.with_vertices(q).face_planarity()[1].max())
+    return {
+        "faces": mesh.n_faces,
+        "vertices": mesh.n_vertices,
+        "fixed": 0 if fixed is None else int(len(fixed)),
+        "input_planarity_max": float(mesh.face_planarity()[1].max()),
+        "planarize": {
+            "time_s": t_al, "times_s": times_al, "iterations": r.iterations,
+            "converged": r.converged, "planarity_max": r.planarity_max,
+            "stationarity": r.stationarity, "objective_m2": float(np.sum(r.closeness_m**2)),
+            "solver": r.solver,
+        },
+        "local_global_100": {
+            "time_s": t_lg, "times_s": times_lg, "iterations": k, "kappa": 1e4,
+            "planarity_max": lg_planarity, "objective_m2": float(np.sum((q - mesh.vertices) ** 2)),
+        },
+        "time_ratio_to_local_global_100": t_al / t_lg,
+    }
+
+
+def deep_net(n):
+    """The deep corner-supported force-density net of issue 20 and its six supports."""
+    ff = form_find(hexagon_net(n, side=6.0).mesh, supports="corners", springs="stretch",
+                   rest_length_factor=0.0, rise=1.5, mass=1.0)
+    return ff.mesh, ff.supports
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, nargs="+", default=[9, 18, 36, 54, 72, 90])
     ap.add_argument("--cap-s", type=float, default=10.0, help="time cap per local-global run")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "planarize.json"))
+    ap.add_argument("--only", nargs="+", choices=["domes", "formfound", "deep"],
+                    default=["domes", "formfound", "deep"])
+    ap.add_argument("--repeat", type=int, default=3, help="runs per timing (median)")
     args = ap.parse_args(argv)
+    # first use of pardiso loads MKL (about a second): not part of any timing
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        planarize(elliptic_dome(54))
+    extra = {}
+    if "formfound" in args.only:
+        mesh = form_find(hexagon_net(90).mesh).mesh
+        row = against_local_global(mesh, repeat=args.repeat)
+        extra["formfound"] = {"net": "form_find(hexagon_net(90).mesh)", "n": 90, **row}
+        print(f"form-found n=90: planarize {row['planarize']['time_s']:.3f} s "
+              f"({row['planarize']['iterations']} it, objective "
+              f"{row['planarize']['objective_m2']:.4g} m2) vs local-global x100 "
+              f"{row['local_global_100']['time_s']:.3f} s (planarity "
+              f"{row['local_global_100']['planarity_max']:.2g}, objective "
+              f"{row['local_global_100']['objective_m2']:.4g}): ratio "
+              f"{row['time_ratio_to_local_global_100']:.2f}", flush=True)
+    if "deep" in args.only:
+        extra["deep"] = []
+        for n in (30, 60):
+            mesh, supports = deep_net(n)
+            for fixed in (None, supports):
+                row = against_local_global(mesh, fixed=fixed, repeat=args.repeat)
+                extra["deep"].append({"n": n, **row})
+                al = row["planarize"]
+                print(f"deep n={n} fixed={row['fixed']}: converged {al['converged']} in "
+                      f"{al['iterations']} it, planarity {al['planarity_max']:.2g}, "
+                      f"stationarity {al['stationarity']:.2g}, {al['time_s']:.3f} s = "
+                      f"{row['time_ratio_to_local_global_100']:.2f} x local-global x100",
+                      flush=True)
     rows = []
+    if "domes" not in args.only:
+        args.n = []
     print(f"{'net':8s} {'n':>3s} {'faces':>5s} | {'AL t(1e-6)':>10s} {'t(1e-9)':>8s} {'it':>3s} | "
           f"{'LG fixed t(1e-6)':>16s} {'LG cont. t(1e-6)':>16s} {'obj ratio':>9s}")
     for name, make in (("sphere", sphere_cap), ("ellipse", elliptic_dome)):
@@ -154,6 +244,7 @@ def main(argv=None) -> int:
                  "sum |q - p|^2; local-global 'fixed' has kappa = 1e4, 'continuation' kappa "
                  "= 1 growing x1.5 per iteration; None = target not reached within the cap",
         "rows": rows,
+        **extra,
     }, indent=1) + "\n")
     print(f"wrote {out}")
     return 0

@@ -282,8 +282,8 @@ class Model:
             pts = q[g.verts]
             edge = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2).mean(axis=1)
             pts = pts - pts.mean(axis=1, keepdims=True)
-            _, _, vt = np.linalg.svd(pts, full_matrices=False)
-            dist = np.abs(np.einsum("fki,fi->fk", pts, vt[:, -1, :])).max(axis=1)
+            _, vec = np.linalg.eigh(np.einsum("fki,fkj->fij", pts, pts))  # 3 x 3 scatter
+            dist = np.abs(np.einsum("fki,fi->fk", pts, vec[:, :, 0])).max(axis=1)
             out[g.faces] = np.where(edge > 0, dist / np.where(edge > 0, edge, 1.0), 0.0)
         return out
 
