@@ -1,8 +1,9 @@
-"""Panel planarization: the closest mesh with planar faces (Poranne et al. 2013); face shapes."""
+"""The planarization stage: the closest mesh with planar faces (Poranne et al. 2013)."""
 
 from __future__ import annotations
 
 import logging
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -10,13 +11,15 @@ from typing import Sequence
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from .. import linalg
 from ..arrays import readonly as _ro
 from ..errors import ConvergenceError, ConvergenceWarning, GeometryWarning, InputError, SingularSystemError
 from ..net.polymesh import PolyMesh
-from ..net.selection import select_vertices
+from .convexity import FaceConvexity, face_convexity
+from .local_global import _global_step, _plane_fit, local_global
+from .problem import _check_fixed_coplanar, _prepare, _Problem
+from .solver import Model, solve
 
 __all__ = [
     "Planarized",
@@ -32,170 +35,6 @@ log = logging.getLogger("hexfem")
 #: Default planarity tolerance: largest corner-to-plane distance / mean edge length.
 DEFAULT_TOL = 1e-9
 
-# Augmented Lagrangian parameters (scaled units: lengths in mean edges, weights of mean 1).
-KAPPA0 = 1e3  # initial penalty
-KAPPA_MAX = 1e6  # beyond it round-off in kappa * c (~1e-16 kappa) spoils the multipliers
-KAPPA_GROWTH = 10.0  # penalty increase when |c| did not fall by DECREASE
-DECREASE = 0.25
-MAX_INNER = 50  # inner steps before an outer update is forced
-C_FLOOR = 1e-12  # constraint violation (mean edges) treated as round-off
-DEGENERATE_AREA = 1e-8  # face area / (mean edge)^2 below which a face has no plane
-STALL = 40  # iterations without halving the stationarity (once planar) before giving up
-
-
-# ====================================================================== face shape
-@dataclass(frozen=True, eq=False)
-class FaceConvexity:
-    """Shape of every face measured in its own least-squares plane.
-
-    Attributes
-    ----------
-    convex : (F,) bool
-        Simple (winding 1, no crossing edges) with no reflex corner.
-    self_intersecting : (F,) bool
-        Two non-adjacent edges cross or touch ("bow-tie").
-    degenerate : (F,) bool
-        Collapsed: the unsigned areas of the triangles from the centroid to each edge sum to
-        less than ``area_tol`` times the squared mean edge length (a bow-tie is not).
-    reflex : (M,) bool
-        Per corner (face order): the polygon turns clockwise there (seen from the normal).
-    reflex_count : (F,) int
-    winding : (F,) int
-        Total turning / 2 pi (1 for a simple polygon oriented like its normal).
-    signed_area : (F,) float
-        Shoelace area in m^2 in the face's plane (positive for counter-clockwise).
-    """
-
-    convex: np.ndarray
-    self_intersecting: np.ndarray
-    degenerate: np.ndarray
-    reflex: np.ndarray
-    reflex_count: np.ndarray
-    winding: np.ndarray
-    signed_area: np.ndarray
-
-    @property
-    def nonconvex(self) -> np.ndarray:
-        """(F,) bool: not convex and not degenerate (includes self-intersecting faces)."""
-        return ~self.convex & ~self.degenerate
-
-    @property
-    def nonconvex_faces(self) -> np.ndarray:
-        return np.flatnonzero(self.nonconvex)
-
-    @property
-    def self_intersecting_faces(self) -> np.ndarray:
-        return np.flatnonzero(self.self_intersecting & ~self.degenerate)
-
-    @property
-    def degenerate_faces(self) -> np.ndarray:
-        return np.flatnonzero(self.degenerate)
-
-
-def _plane_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors spanning the plane of each (unit or zero) normal."""
-    n = normals.copy()
-    bad = np.linalg.norm(n, axis=1) < 0.5
-    n[bad] = (0.0, 0.0, 1.0)
-    helper = np.where(np.abs(n[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    u = np.cross(n, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    return u, np.cross(n, u)
-
-
-def face_convexity(
-    mesh: PolyMesh, *, angle_tol: float = 1e-8, area_tol: float = 1e-8
-) -> FaceConvexity:
-    """Detect non-convex, self-intersecting and degenerate faces in each face's own plane.
-
-    Each face is projected onto its least-squares plane (normal oriented like the Newell
-    normal) and examined as a 2D polygon: the sine of the turn at every corner, the total
-    turning (winding number) and a crossing test between every pair of non-adjacent edges.
-
-    Parameters
-    ----------
-    mesh : PolyMesh
-    angle_tol : float, optional
-        A corner is reflex when the sine of its turn is below ``-angle_tol``; orientation
-        tests in the crossing check use the same relative tolerance.
-    area_tol : float, optional
-        A face is degenerate when the unsigned areas of its centroid-edge triangles sum to
-        less than ``area_tol * mean_edge**2``.
-
-    Returns
-    -------
-    FaceConvexity
-    """
-    if not (np.isfinite(angle_tol) and angle_tol >= 0):
-        raise InputError(f"angle_tol must be a non-negative number, got {angle_tol!r}")
-    if not (np.isfinite(area_tol) and area_tol >= 0):
-        raise InputError(f"area_tol must be a non-negative number, got {area_tol!r}")
-    F, M = mesh.n_faces, mesh.face_indices.size
-    normals, _, _ = mesh.face_planes()
-    u_axis, v_axis = _plane_basis(normals)
-    h = mesh.face_mean_edge_lengths
-    scale = np.where(h > 0, h, 1.0)
-    reflex = np.zeros(M, dtype=bool)
-    crossing = np.zeros(F, dtype=bool)
-    winding = np.zeros(F, dtype=np.int64)
-    area = np.zeros(F)
-    fan_abs = np.zeros(F)  # sum of unsigned areas of the triangles (centroid, a, a + 1)
-    for k in np.unique(mesh.face_sizes):
-        sel = np.flatnonzero(mesh.face_sizes == k)
-        corner = mesh.face_offsets[sel][:, None] + np.arange(k)  # (f, k)
-        pts = mesh.vertices[mesh.face_indices[corner]] - mesh.face_centroids[sel][:, None, :]
-        xy = np.stack(
-            [np.einsum("fkc,fc->fk", pts, u_axis[sel]), np.einsum("fkc,fc->fk", pts, v_axis[sel])],
-            axis=-1,
-        ) / scale[sel][:, None, None]  # (f, k, 2) in mean-edge units
-        e = np.roll(xy, -1, axis=1) - xy  # edge a: corner a -> a + 1
-        e_prev = np.roll(e, 1, axis=1)  # edge arriving at corner a
-        cross = e_prev[..., 0] * e[..., 1] - e_prev[..., 1] * e[..., 0]
-        dot = np.einsum("fkc,fkc->fk", e_prev, e)
-        lengths = np.linalg.norm(e, axis=-1) * np.linalg.norm(e_prev, axis=-1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            sine = np.where(lengths > 0, cross / np.where(lengths > 0, lengths, 1.0), 0.0)
-        reflex[corner] = sine < -angle_tol
-        turning = np.arctan2(cross, dot).sum(axis=1)
-        winding[sel] = np.rint(turning / (2 * np.pi)).astype(np.int64)
-        nxt = np.roll(xy, -1, axis=1)
-        fan = xy[..., 0] * nxt[..., 1] - xy[..., 1] * nxt[..., 0]
-        area[sel] = 0.5 * fan.sum(axis=1)
-        fan_abs[sel] = 0.5 * np.abs(fan).sum(axis=1)
-        # crossing test for every non-adjacent edge pair (a, b), b in a+2 .. a+k-2
-        pairs = [(a, b) for a in range(k) for b in range(a + 2, k) if not (a == 0 and b == k - 1)]
-        if pairs:
-            a_i, b_i = np.array(pairs).T
-            A, B = xy[:, a_i], xy[:, (a_i + 1) % k]
-            C, D = xy[:, b_i], xy[:, (b_i + 1) % k]
-
-            def orient(P, Q, R):
-                o = (Q[..., 0] - P[..., 0]) * (R[..., 1] - P[..., 1]) - (
-                    Q[..., 1] - P[..., 1]
-                ) * (R[..., 0] - P[..., 0])
-                return np.where(np.abs(o) <= angle_tol, 0.0, np.sign(o))
-
-            o1, o2, o3, o4 = orient(A, B, C), orient(A, B, D), orient(C, D, A), orient(C, D, B)
-            hit = (o1 * o2 <= 0) & (o3 * o4 <= 0)
-            collinear = (o1 == 0) & (o2 == 0) & (o3 == 0) & (o4 == 0)
-            if np.any(collinear):  # 1D overlap along the common line
-                d = B - A
-                t = lambda P: np.einsum("fpc,fpc->fp", P - A, d)  # noqa: E731
-                lo = np.minimum(t(C), t(D))
-                hi = np.maximum(t(C), t(D))
-                dd = np.einsum("fpc,fpc->fp", d, d)
-                overlap = (hi >= -angle_tol * dd) & (lo <= dd * (1 + angle_tol))
-                hit = np.where(collinear, overlap, hit)
-            crossing[sel] = np.any(hit, axis=1)
-    degenerate = fan_abs <= area_tol
-    reflex_count = (np.add.reduceat(reflex.astype(np.int64), mesh.face_offsets[:-1]) if F
-                    else np.zeros(0, dtype=np.int64))
-    convex = (winding == 1) & (reflex_count == 0) & ~crossing & ~degenerate
-    return FaceConvexity(
-        convex=_ro(convex), self_intersecting=_ro(crossing), degenerate=_ro(degenerate),
-        reflex=_ro(reflex), reflex_count=_ro(reflex_count), winding=_ro(winding),
-        signed_area=_ro(area * scale**2),
-    )
 
 
 # ====================================================================== result
@@ -323,275 +162,11 @@ class Planarized:
         }
 
 
-# ====================================================================== problem data
-@dataclass
-class _Problem:
-    """The problem in scaled coordinates x_scaled = (x - centre) / h (h: mean edge length)."""
 
-    mesh: PolyMesh
-    centre: np.ndarray
-    h: float
-    p: np.ndarray  # (N, 3) scaled input
-    w: np.ndarray  # (N,) closeness weights, mean 1
-    free: np.ndarray  # (N,) bool
-    fairness: float
-    lap: sp.csr_matrix | None  # umbrella Laplacian rows of the interior vertices
-    ref: np.ndarray  # (F, 3) scaled reference point of each face (its input centroid)
-
-    def to_metres(self, q: np.ndarray) -> np.ndarray:
-        return self.centre + self.h * q
-
-
-def _prepare(mesh: PolyMesh, fixed, weights, fairness) -> _Problem:
-    used = np.unique(mesh.face_indices)
-    h = float(np.mean(mesh.edge_lengths)) if mesh.n_edges else 0.0
-    if not h > 0:
-        raise InputError("the mesh has only zero-length edges; there is nothing to planarize")
-    if not mesh.is_manifold:
-        bad = int(np.flatnonzero(mesh.edge_face_count > 2)[0])
-        raise InputError(f"edge {tuple(int(v) for v in mesh.edges[bad])} is shared by "
-                         f"{int(mesh.edge_face_count[bad])} faces: planarization needs a manifold "
-                         "mesh (at most two faces per edge)")
-    # a face whose area is round-off against its edges has no plane to fit
-    flat = mesh.face_areas < DEGENERATE_AREA * mesh.face_mean_edge_lengths ** 2
-    if np.any(flat):
-        k = int(np.argmax(flat))
-        raise InputError(f"face {k} is degenerate: area {mesh.face_areas[k]:.3g} m² against edges "
-                         f"of {mesh.face_mean_edge_lengths[k]:.3g} m (its corners are collinear "
-                         "or coincide); remove or repair it")
-    centre = mesh.vertices[used].mean(axis=0)
-    N = mesh.n_vertices
-    if weights is None:
-        w = np.ones(N)
-    else:
-        w = np.asarray(weights, dtype=float).ravel()
-        if w.shape != (N,):
-            raise InputError(f"weights must have one value per vertex ({N}), got shape {w.shape}")
-        bad = np.flatnonzero(~(np.isfinite(w) & (w > 0)))
-        if bad.size:
-            raise InputError(
-                f"weights must be positive and finite; vertex {int(bad[0])} has {w[bad[0]]!r} "
-                "(give vertices that may move freely a small positive weight)"
-            )
-        w = w / w.mean()
-    try:
-        fairness = float(fairness)
-    except (TypeError, ValueError):
-        raise InputError(f"fairness must be a non-negative number, got {fairness!r}") from None
-    if not (np.isfinite(fairness) and fairness >= 0):
-        raise InputError(f"fairness must be a non-negative number, got {fairness!r}")
-    free = np.ones(N, dtype=bool)
-    if fixed is not None:
-        free[select_vertices(mesh, fixed)] = False
-    lap = None
-    if fairness > 0:
-        adj = sp.csr_matrix(abs(mesh.incidence.T @ mesh.incidence))
-        adj.setdiag(0)
-        adj.eliminate_zeros()
-        deg = np.asarray(adj.sum(axis=1)).ravel()
-        inv = np.divide(1.0, deg, out=np.zeros(N), where=deg > 0)
-        inner = np.setdiff1d(used, mesh.boundary_vertices)
-        lap = sp.csr_matrix((sp.identity(N, format="csr") - sp.diags(inv) @ adj)[inner])
-    p = (mesh.vertices - centre) / h
-    ref = mesh.face_reduce(p[mesh.face_indices]) / mesh.face_sizes[:, None]
-    return _Problem(mesh, centre, h, p, w, free, fairness, lap, ref)
-
-
-def _check_fixed_coplanar(mesh: PolyMesh, free: np.ndarray, tol: float) -> None:
-    """Raise when the fixed vertices of some face already rule out a planar face."""
-    fixed = (~free[mesh.face_indices]).astype(float)
-    count = mesh.face_reduce(fixed)
-    if not np.any(count >= 4):
-        return
-    x = mesh.vertices[mesh.face_indices] * fixed[:, None]
-    mean = mesh.face_reduce(x) / np.maximum(count, 1)[:, None]
-    d = (mesh.vertices[mesh.face_indices] - mean[mesh.halfedge_face]) * fixed[:, None]
-    scatter = mesh.face_reduce(d[:, :, None] * d[:, None, :])
-    _, vec = np.linalg.eigh(scatter)
-    normal = vec[:, :, 0]
-    dist = np.abs(np.einsum("ij,ij->i", d, normal[mesh.halfedge_face])) * fixed
-    worst = np.maximum.reduceat(dist, mesh.face_offsets[:-1]) / mesh.face_mean_edge_lengths
-    bad = np.flatnonzero((count >= 4) & (worst > tol))
-    if bad.size:
-        j = int(bad[np.argmax(worst[bad])])
-        ids = mesh.faces[j][~free[mesh.faces[j]]]
-        raise InputError(
-            f"fixed vertices {ids.tolist()} of face {j} are not coplanar ({worst[j]:.3g} of the "
-            f"mean edge off their plane > tol {tol:g}; {bad.size} such face(s)); no planar face "
-            "keeps them all: fix fewer vertices"
-        )
-
-
-# ====================================================================== local-global
-def _plane_fit(prob: _Problem, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares plane (n, d) of every face of the scaled vertices q."""
-    normals, offsets, _ = prob.mesh.with_vertices(q).face_planes()
-    bad = ~(np.linalg.norm(normals, axis=1) > 0.5)
-    normals[bad] = (0.0, 0.0, 1.0)
-    offsets[bad] = -prob.ref[bad, 2]
-    return normals, offsets
-
-
-def _global_step(prob: _Problem, q, normals, offsets, kappa: float) -> np.ndarray:
-    """min sum w |q - p|^2 + kappa sum_corners (n_j . q_i + d_j)^2 with the planes held."""
-    mesh, free = prob.mesh, prob.free
-    vi, fj = mesh.face_indices, mesh.halfedge_face
-    n_c = normals[fj]
-    A = np.zeros((mesh.n_vertices, 3, 3))
-    np.add.at(A, vi, kappa * n_c[:, :, None] * n_c[:, None, :])
-    A += prob.w[:, None, None] * np.eye(3)
-    b = prob.w[:, None] * prob.p
-    np.add.at(b, vi, -kappa * offsets[fj][:, None] * n_c)
-    out = q.copy()
-    if prob.lap is None:
-        out[free] = np.linalg.solve(A[free], b[free][..., None])[..., 0]
-        return out
-    fi = np.flatnonzero(free)
-    LtL = sp.csr_matrix(prob.lap.T @ prob.lap)
-    K = sp.block_diag(list(A[fi]), format="csr") + prob.fairness * sp.kron(
-        LtL[fi][:, fi], sp.identity(3), format="csr"
-    )
-    rhs = b[fi] - prob.fairness * (LtL[fi][:, ~free] @ q[~free])
-    out[fi] = spla.spsolve(sp.csc_matrix(K), rhs.ravel()).reshape(-1, 3)
-    return out
-
-
-def local_global(
-    mesh: PolyMesh,
-    *,
-    fixed: str | Sequence[int] | np.ndarray | None = None,
-    weights: np.ndarray | None = None,
-    kappa: float = 1.0,
-    growth: float = 1.0,
-    max_iter: int = 100,
-    callback=None,
-) -> tuple[np.ndarray, int]:
-    """Plain local-global planarization: fit planes, then global least squares, repeated.
-
-    The local step fits every face's least-squares plane; the global step minimises
-    ``sum_i w_i |q_i - p_i|^2 + kappa * sum_corners (n_j . q_i + d_j)^2`` with the planes
-    held (a 3x3 solve per vertex). ``kappa`` is multiplied by ``growth`` every iteration.
-    This is the reference the benchmark compares :func:`planarize` with.
-
-    Parameters
-    ----------
-    callback : callable, optional
-        ``callback(k, vertices_m) -> bool`` after iteration k; True stops.
-
-    Returns
-    -------
-    vertices : (N, 3) float
-        In metres.
-    iterations : int
-    """
-    prob = _prepare(mesh, fixed, weights, 0.0)
-    q, k = prob.p.copy(), 0
-    for k in range(1, max_iter + 1):
-        normals, offsets = _plane_fit(prob, q)
-        q = _global_step(prob, q, normals, offsets, kappa * growth ** (k - 1))
-        if callback is not None and callback(k, prob.to_metres(q)):
-            break
-    return prob.to_metres(q), k
-
-
-# ====================================================================== constrained model
-class _Model:
-    """Objective, constraints and derivatives on x = (free q_i; per face n_j, e_j).
-
-    Corner constraint: ``n_j . (q_i - r_j) + e_j = 0`` with r_j the face's fixed reference
-    point (so that e_j stays O(1)); normalisation: ``(|n_j|^2 - 1) / 2 = 0``.
-    """
-
-    def __init__(self, prob: _Problem):
-        mesh = prob.mesh
-        self.prob = prob
-        self.vi, self.fj = mesh.face_indices, mesh.halfedge_face
-        self.N, self.F, self.M = mesh.n_vertices, mesh.n_faces, mesh.face_indices.size
-        self.fid = -np.ones(self.N, dtype=np.int64)
-        self.fid[prob.free] = np.arange(int(prob.free.sum()))
-        self.nq = 3 * int(prob.free.sum())
-        self.nx = self.nq + 4 * self.F
-        self.nc = self.M + self.F
-        self.cfree = prob.free[self.vi]
-        self.qcol = (3 * self.fid[self.vi[self.cfree]])[:, None] + np.arange(3)  # (Mf, 3)
-        self.ncol = (self.nq + 4 * np.arange(self.F))[:, None] + np.arange(3)  # (F, 3)
-        self.ecol = self.nq + 4 * np.arange(self.F) + 3
-        if prob.lap is not None:
-            self.LtL = sp.csr_matrix(prob.lap.T @ prob.lap)
-            fi = np.flatnonzero(prob.free)
-            self.H_fair = 2 * prob.fairness * sp.kron(self.LtL[fi][:, fi], sp.identity(3))
-        else:
-            self.LtL = self.H_fair = None
-
-    def split(self, x):
-        q = self.prob.p.copy()
-        q[self.prob.free] = x[: self.nq].reshape(-1, 3)
-        planes = x[self.nq :].reshape(-1, 4)
-        return q, planes[:, :3], planes[:, 3]
-
-    def pack(self, q, n, e):
-        return np.concatenate([q[self.prob.free].ravel(), np.column_stack([n, e]).ravel()])
-
-    def objective(self, q) -> float:
-        prob = self.prob
-        dq = q - prob.p
-        f = float(np.sum(prob.w * np.einsum("ij,ij->i", dq, dq)))
-        if self.LtL is not None:
-            lq = prob.lap @ q
-            f += prob.fairness * float(np.sum(lq * lq))
-        return f
-
-    def gradient(self, q) -> np.ndarray:
-        prob = self.prob
-        g = 2 * prob.w[:, None] * (q - prob.p)
-        if self.LtL is not None:
-            g += 2 * prob.fairness * (self.LtL @ q)
-        out = np.zeros(self.nx)
-        out[: self.nq] = g[prob.free].ravel()
-        return out
-
-    def constraints(self, q, n, e) -> np.ndarray:
-        rel = q[self.vi] - self.prob.ref[self.fj]
-        corner = np.einsum("ij,ij->i", n[self.fj], rel) + e[self.fj]
-        return np.concatenate([corner, 0.5 * (np.einsum("ij,ij->i", n, n) - 1.0)])
-
-    def jacobian(self, q, n) -> sp.csr_matrix:
-        M, F, fj, cf = self.M, self.F, self.fj, self.cfree
-        rel = q[self.vi] - self.prob.ref[fj]
-        m = np.arange(M)
-        rows = np.concatenate(
-            [np.repeat(m[cf], 3), np.repeat(m, 3), m, np.repeat(M + np.arange(F), 3)]
-        )
-        cols = np.concatenate(
-            [self.qcol.ravel(), self.ncol[fj].ravel(), self.ecol[fj], self.ncol.ravel()]
-        )
-        vals = np.concatenate([n[fj[cf]].ravel(), rel.ravel(), np.ones(M), n.ravel()])
-        return sp.csr_matrix((vals, (rows, cols)), shape=(self.nc, self.nx))
-
-    def hessian(self, y, exact: bool, shift: float) -> sp.csr_matrix:
-        """Hessian of f + y . c (exact) or of f alone (Gauss-Newton), plus ``shift * I``."""
-        diag = np.full(self.nx, shift)
-        diag[: self.nq] += np.repeat(2 * self.prob.w[self.prob.free], 3)
-        if exact:
-            diag[self.ncol.ravel()] += np.repeat(y[self.M :], 3)
-        H = sp.diags(diag, format="csr")
-        if self.H_fair is not None:
-            H = H + sp.block_diag([self.H_fair, sp.csr_matrix((4 * self.F, 4 * self.F))])
-        if exact:
-            cf = self.cfree
-            rows, cols = self.qcol.ravel(), self.ncol[self.fj[cf]].ravel()
-            off = sp.csr_matrix((np.repeat(y[: self.M][cf], 3), (rows, cols)), shape=H.shape)
-            H = H + off + off.T
-        return sp.csr_matrix(H)
-
-
-def _solve_spd(A: sp.csr_matrix, rhs: np.ndarray, info: dict) -> np.ndarray | None:
-    """Solve A x = rhs if A is positive definite (all LDL^T pivots positive), else None.
-
-    SuperLU's L D L^T at every size (``linalg.factorize(method='splu')``): its pivots decide
-    whether the exact Hessian is usable.
-    """
-    info["factorizations"] += 1
+# ====================================================================== linear algebra
+def _factor_spd(A: sp.spmatrix):
+    """SuperLU's L D L^T (``linalg.factorize(method='splu')``); None unless every pivot is
+    positive (its pivots decide whether the exact Hessian is usable)."""
     if A.shape[0] == 0:
         return None
     try:
@@ -600,103 +175,44 @@ def _solve_spd(A: sp.csr_matrix, rhs: np.ndarray, info: dict) -> np.ndarray | No
         return None
     if factor.negative != 0:  # a negative or non-finite pivot, or rows interchanged
         return None
-    x = factor.solve(rhs)
-    return x if np.all(np.isfinite(x)) else None
+    return factor
 
 
-def _auglag(model: _Model, x, *, tol, optimality_tol, max_iter, monitor):
-    """Augmented Lagrangian method with Newton / Gauss-Newton inner steps.
+_CACHE = threading.local()  # one PARDISO analysis cache per thread (a handle is not re-entrant)
+PARDISO_MIN_SIZE = 2000  # below this SuperLU is faster than pardiso's threads
 
-    For fixed multipliers lam and penalty kappa, ``L_A = f + lam . c + kappa/2 |c|^2`` is
-    decreased by damped Newton steps: with the exact Hessian of L_A while it is positive
-    definite (quadratic convergence near a minimum), else with its Gauss-Newton part
-    ``H_f + kappa J^T J`` (positive definite), and an Armijo line search on L_A. When the
-    inner gradient is small the multipliers are updated (lam += kappa c) if the constraint
-    violation fell by a factor 4, otherwise kappa grows tenfold (Bertsekas 1982; Nocedal &
-    Wright 2006, Alg. 17.4). The method needs no constraint qualification; the corner
-    constraints lack one on nearly flat meshes.
+
+def _factorize(full: sp.csr_matrix, info: dict):
+    """Factorise ``full`` if it is positive definite: a function solving ``full x = b``, or None.
+
+    Large systems use PARDISO's Cholesky through :func:`hexfem.linalg.factorize`, keeping the
+    ordering and symbolic analysis across the steps of a solve in a
+    :class:`hexfem.linalg.AnalysisCache` (the pattern is fixed); small ones, or without
+    pypardiso, :func:`_factor_spd`. A solution whose residual exceeds 1e-6 of the right-hand
+    side counts as a failure.
     """
-    lam = np.zeros(model.nc)
-    kappa, c_target = KAPPA0, np.inf
-    info = {"newton_steps": 0, "gauss_newton_steps": 0, "multiplier_updates": 0,
-            "penalty_increases": 0, "backtracks": 0, "factorizations": 0}
-    stationarity, iterations, inner_steps = np.inf, 0, 0
-    skip = skip_next = 0  # after a failed Newton attempt, skip 1, 3, 7... attempts
-    best = (np.inf, 0)  # best stationarity so far and its iteration
+    info["factorizations"] += 1
+    if full.shape[0] >= PARDISO_MIN_SIZE and linalg.pardiso_available():
+        cache = getattr(_CACHE, "cache", None)
+        if cache is None:
+            cache = _CACHE.cache = linalg.AnalysisCache()
+        try:
+            factor = linalg.factorize(full, definite=True, method="pardiso", what="planarization Hessian",
+                                      cache=cache)
+        except SingularSystemError:  # not positive definite
+            return None
+    else:
+        factor = _factor_spd(full)
+        if factor is None:
+            return None
+    raw = factor.solve
 
-    def evaluate(xv):
-        q, n, e = model.split(xv)
-        c = model.constraints(q, n, e)
-        return q, n, c, model.objective(q) + float(lam @ c) + 0.5 * kappa * float(c @ c)
+    def solve(b: np.ndarray) -> np.ndarray | None:
+        x = raw(b)
+        ok = np.all(np.isfinite(x)) and np.linalg.norm(full @ x - b) <= 1e-6 * np.linalg.norm(b)
+        return x if ok else None
 
-    q, n, c, la = evaluate(x)
-    for iterations in range(1, max_iter + 1):
-        J = model.jacobian(q, n)
-        y = lam + kappa * c
-        grad = model.gradient(q) + J.T @ y
-        JtJ = kappa * sp.csr_matrix(J.T @ J)
-        damping = 1e-10 * kappa
-        dx, exact = None, skip == 0
-        if exact:  # Newton step if the exact Hessian of L_A is positive definite
-            dx = _solve_spd(model.hessian(y, True, damping) + JtJ, -grad, info)
-            exact = dx is not None
-            skip = skip_next = 0 if exact else 2 * skip_next + 1
-        else:
-            skip -= 1
-        while dx is None and damping < 1e6:  # Gauss-Newton: positive definite but for round-off
-            dx = _solve_spd(model.hessian(y, False, damping) + JtJ, -grad, info)
-            damping = max(1e-8, 100 * damping)
-        if dx is None or not np.all(np.isfinite(grad)):
-            log.warning("planarize: no usable step at iteration %d", iterations)
-            break
-        slope = float(grad @ dx)
-        alpha = 1.0
-        while True:  # Armijo backtracking on L_A
-            xt = x + alpha * dx
-            qt, nt, ct, lat = evaluate(xt)
-            if lat <= la + 1e-4 * alpha * slope or alpha < 1e-8:
-                break
-            if abs(slope) <= 1e-13 * max(1.0, abs(la)):
-                xt = x + dx  # the decrease is below the round-off of L_A: take the full step
-                qt, nt, ct, lat = evaluate(xt)
-                alpha = 1.0
-                break
-            alpha *= 0.5
-            info["backtracks"] += 1
-        x, q, n, c, la = xt, qt, nt, ct, lat
-        info["newton_steps" if exact else "gauss_newton_steps"] += 1
-        inner_steps += 1
-        # -------------------------------------------- outer update of lam or kappa
-        J = model.jacobian(q, n)
-        g = model.gradient(q)
-        inner = float(np.max(np.abs(g + J.T @ (lam + kappa * c)), initial=0.0))
-        c_inf = float(np.max(np.abs(c), initial=0.0))
-        if (inner <= max(0.5 * optimality_tol, 0.1 * kappa * c_inf) or alpha < 1e-8
-                or inner_steps >= MAX_INNER):
-            if c_inf > c_target and c_inf > C_FLOOR and kappa < KAPPA_MAX:
-                kappa = min(KAPPA_MAX, kappa * KAPPA_GROWTH)
-                info["penalty_increases"] += 1
-            else:
-                lam = lam + kappa * c
-                c_target = DECREASE * c_inf
-                info["multiplier_updates"] += 1
-            inner_steps = 0
-            skip = skip_next = 0
-            q, n, c, la = evaluate(x)
-        stationarity = float(np.max(np.abs(g + J.T @ lam), initial=0.0))
-        pl = monitor(iterations, x, stationarity)
-        log.debug("planarize %d: planarity %.3g stationarity %.3g inner %.3g step %.3g "
-                  "kappa %.0e %s", iterations, pl, stationarity, inner, alpha, kappa,
-                  "newton" if exact else "gauss-newton")
-        if pl <= tol and stationarity <= optimality_tol:
-            break
-        if stationarity < 0.5 * best[0]:
-            best = (stationarity, iterations)
-        elif pl <= tol and iterations - best[1] >= STALL:
-            info["stalled"] = True  # planar, but the gradient stopped falling: round-off floor
-            break
-    info["kappa"] = kappa
-    return x, lam, iterations, stationarity, info
+    return solve
 
 
 # ====================================================================== the stage
@@ -787,7 +303,6 @@ def planarize(
                         "stationarity": float(st), "time_s": time.perf_counter() - t_start})
 
     record("start", 0, pl0, np.nan)
-    model = _Model(prob)
     q = prob.p.copy()
     warm_done = iterations = 0
     stationarity, solver_info = 0.0, {}
@@ -802,24 +317,28 @@ def planarize(
             record("warm", warm_done, _planarity(prob, q).max(), np.nan)
         t_warm = time.perf_counter() - t0
         t0 = time.perf_counter()
-        n, d = _plane_fit(prob, q)
-        x = model.pack(q, n, d + np.einsum("ij,ij->i", n, prob.ref))
+        model = Model(prob)
+        n, off = _plane_fit(prob, q)
+        e = off + np.einsum("ij,ij->i", n, prob.ref)
 
-        def monitor(k, xk, st):
-            pl = float(_planarity(prob, model.split(xk)[0]).max())
+        def monitor(k, d, pl, st):
             record("solve", k, pl, st)
-            return pl
 
-        x, _, iterations, stationarity, solver_info = _auglag(
-            model, x, tol=tol, optimality_tol=optimality_tol, max_iter=max_iter, monitor=monitor
+        info = {"factorizations": 0}
+
+        def factorize(full, upper):  # the solver's protocol; linalg takes the full matrix
+            return _factorize(full, info)
+
+        d, n, e, _, iterations, stationarity, _, solver_info = solve(
+            model, q - prob.p, n, e, tol=tol, optimality_tol=optimality_tol,
+            max_iter=max_iter, monitor=monitor, factor=factorize,
         )
+        solver_info["factorizations"] = info["factorizations"]
         t_solve = time.perf_counter() - t0
-        q, n, e = model.split(x)
-        norm = np.linalg.norm(n, axis=1)
-        norm = np.where(norm > 0, norm, 1.0)
-        normals = n / norm[:, None]
+        q = prob.p + d
+        normals = n
         # n.(q - r) + e = 0 in scaled units  ->  n.x + d = 0 in metres, x = centre + h q
-        offsets = prob.h * e / norm - np.einsum("ij,ij->i", normals, prob.to_metres(prob.ref))
+        offsets = prob.h * e - np.einsum("ij,ij->i", normals, prob.to_metres(prob.ref))
 
     qm = prob.to_metres(q) if iterations else mesh.vertices.copy()
     qm[~prob.free] = mesh.vertices[~prob.free]  # bit-exact, not round-tripped via scaling

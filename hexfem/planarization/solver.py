@@ -1,0 +1,546 @@
+"""The closest planar mesh by an augmented Lagrangian method on vertices and face planes.
+
+Unknowns: the displacements ``d_i = q_i - p_i`` of the free vertices and one plane per face,
+a unit normal ``n_j`` and an offset ``e_j`` about the face's reference point ``r_j`` (all in
+scaled units: lengths in mean edges). Corner constraints ``c_ij = n_j . (p_i - r_j + d_i) +
+e_j = 0``; ``p_i - r_j`` is formed once, so ``c`` carries round-off of the size of the face,
+not of the whole mesh, and the penalty ``kappa`` can multiply it without spoiling the
+multipliers.
+
+Each Newton step moves a normal in its tangent plane, ``n + a_1 t_1 + a_2 t_2``, and is
+retracted onto the unit sphere (normal and offset divided by the new length): the step then
+never leaves ``|n| = 1``, which a linearised normalisation constraint does by the square of
+the rotation. A face's plane unknowns ``(a_1, a_2, e)`` touch only its own corners, so they
+are eliminated face by face (a 3 x 3 block each, vectorised over the faces of one size) and
+the linear system is over the vertices alone: ``3 N`` unknowns with the sparsity of the
+face-vertex graph, assembled into a fixed pattern so the factorisation can reuse its
+ordering.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+
+from .convexity import _plane_basis
+from .problem import _Problem
+
+log = logging.getLogger("hexfem")
+
+# Augmented Lagrangian parameters (scaled units: lengths in mean edges, weights of mean 1).
+KAPPA0 = 1e3  # initial penalty
+KAPPA_MAX = 1e6  # beyond it round-off in kappa * c spoils the multipliers
+KAPPA_GROWTH = 10.0  # penalty increase when |c| did not fall by DECREASE
+DECREASE = 0.25
+MAX_INNER = 50  # inner steps before an outer update is forced
+C_FLOOR = 1e-12  # constraint violation (mean edges) treated as round-off
+STALL = 40  # iterations without halving the stationarity (once planar) before giving up
+
+
+class _Group:
+    """The faces of one size k: their corners, vertices and places in the vertex system."""
+
+    def __init__(self, mesh, prob: _Problem, k: int, dof: np.ndarray):
+        self.k = k
+        self.faces = np.flatnonzero(mesh.face_sizes == k)
+        self.corners = mesh.face_offsets[self.faces][:, None] + np.arange(k)  # (f, k)
+        self.verts = mesh.face_indices[self.corners]  # (f, k)
+        self.P = prob.p[self.verts] - prob.ref[self.faces][:, None, :]  # (f, k, 3) exact offsets
+        self.dofs = dof[self.verts].reshape(len(self.faces), 3 * k)  # -1: fixed
+        self.flat = (3 * self.verts[..., None] + np.arange(3)).reshape(-1)  # into (N, 3).ravel()
+
+
+class Model:
+    """Objective, corner constraints and the vertex-plane Newton system of one problem.
+
+    Parameters
+    ----------
+    prob : _Problem
+        The problem in scaled units (see :mod:`hexfem.planarization.problem`).
+    """
+
+    def __init__(self, prob: _Problem):
+        mesh = prob.mesh
+        self.prob = prob
+        self.N, self.F, self.M = mesh.n_vertices, mesh.n_faces, mesh.face_indices.size
+        free = prob.free
+        self.free_flat = np.repeat(free, 3)
+        dof = -np.ones((self.N, 3), dtype=np.int64)
+        dof[free] = np.arange(3 * int(free.sum())).reshape(-1, 3)
+        self.nq = 3 * int(free.sum())
+        self.groups = [_Group(mesh, prob, int(k), dof) for k in np.unique(mesh.face_sizes)]
+        self._pattern(dof)
+
+    # ------------------------------------------------------------------ sparsity
+    def _pattern(self, dof: np.ndarray) -> None:
+        """CSR pattern of the vertex system and where every block entry lands in it."""
+        nq, prob = self.nq, self.prob
+        rows, cols = [np.arange(nq)], [np.arange(nq)]
+        for g in self.groups:
+            r = np.broadcast_to(g.dofs[:, :, None], (len(g.faces), 3 * g.k, 3 * g.k))
+            c = np.broadcast_to(g.dofs[:, None, :], r.shape)
+            g.keep = ((r >= 0) & (c >= 0)).reshape(-1)
+            rows.append(r.reshape(-1)[g.keep])
+            cols.append(c.reshape(-1)[g.keep])
+        fair = None
+        if prob.lap is not None:
+            fi = np.flatnonzero(prob.free)
+            ltl = sp.csr_matrix(prob.lap.T @ prob.lap)
+            self.LtL = ltl
+            fair = sp.coo_matrix(2 * prob.fairness * sp.kron(ltl[fi][:, fi], sp.identity(3)))
+            rows.append(fair.row)
+            cols.append(fair.col)
+        else:
+            self.LtL = None
+        keys = np.concatenate(rows) * nq + np.concatenate(cols)
+        uniq, pos = np.unique(keys, return_inverse=True)
+        self.nnz = uniq.size
+        self.indices = (uniq % nq).astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(uniq // nq, minlength=nq))]).astype(
+            np.int32)
+        sizes = [nq] + [int(g.keep.sum()) for g in self.groups]
+        splits = np.cumsum(sizes)
+        self.pos_diag = pos[: splits[0]]
+        for g, a, b in zip(self.groups, splits[:-1], splits[1:]):
+            g.pos = pos[a:b]
+        base = np.zeros(self.nnz)
+        np.add.at(base, self.pos_diag, np.repeat(2 * prob.w[prob.free], 3))
+        if fair is not None:
+            np.add.at(base, pos[splits[-1]:], fair.data)
+        self.base = base
+        upper = (uniq // nq) <= (uniq % nq)
+        self.upper = np.flatnonzero(upper)
+        urows = (uniq // nq)[upper]
+        self.upper_indices = self.indices[upper]
+        self.upper_indptr = np.concatenate([[0], np.cumsum(np.bincount(urows, minlength=nq))]).astype(
+            np.int32)
+
+    def matrices(self, data: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        """The full and the upper-triangular CSR matrices with the given pattern values."""
+        shape = (self.nq, self.nq)
+        full = sp.csr_matrix((data, self.indices, self.indptr), shape=shape)
+        upper = sp.csr_matrix((data[self.upper], self.upper_indices, self.upper_indptr), shape=shape)
+        return full, upper
+
+    # ------------------------------------------------------------------ unknowns
+    def free_part(self, a: np.ndarray) -> np.ndarray:
+        """(N, 3) -> the free entries, flat."""
+        return a.reshape(-1)[self.free_flat]
+
+    def from_free(self, z: np.ndarray) -> np.ndarray:
+        """Flat free entries -> (N, 3) with zeros at fixed vertices."""
+        out = np.zeros(3 * self.N)
+        out[self.free_flat] = z
+        return out.reshape(-1, 3)
+
+    def objective(self, d: np.ndarray) -> float:
+        """sum_i w_i |d_i|^2 (+ fairness |L q|^2) in scaled units."""
+        prob = self.prob
+        f = float(np.einsum("i,ij,ij->", prob.w, d, d))
+        if self.LtL is not None:
+            lq = prob.lap @ (prob.p + d)
+            f += prob.fairness * float(np.sum(lq * lq))
+        return f
+
+    def objective_gradient(self, d: np.ndarray) -> np.ndarray:
+        """(N, 3) gradient of :meth:`objective`."""
+        prob = self.prob
+        g = 2 * prob.w[:, None] * d
+        if self.LtL is not None:
+            g += 2 * prob.fairness * (self.LtL @ (prob.p + d))
+        return g
+
+    def scatter(self, g: _Group, values: np.ndarray) -> np.ndarray:
+        """Sum per-corner 3-vectors (f, k, 3) onto their vertices: (N, 3)."""
+        return np.bincount(g.flat, weights=values.reshape(-1), minlength=3 * self.N).reshape(-1, 3)
+
+    # ------------------------------------------------------------------ constraints
+    def evaluate(self, d, n, e, lam, kappa):
+        """Per size group: corner offsets U, constraints c, first-order multipliers y; and L_A.
+
+        ``L_A = f + lam . c + kappa / 2 |c|^2``; ``y = lam + kappa c``.
+        """
+        value = self.objective(d)
+        out = []
+        for g in self.groups:
+            U = g.P + d[g.verts]
+            c = np.einsum("fki,fi->fk", U, n[g.faces]) + e[g.faces][:, None]
+            L = lam[g.corners]
+            value += float(np.sum(L * c) + 0.5 * kappa * np.sum(c * c))
+            out.append((U, c, L + kappa * c))
+        return out, value
+
+    def violation(self, ev) -> float:
+        """Largest |c| (mean edges)."""
+        return max((float(np.abs(c).max(initial=0.0)) for _, c, _ in ev), default=0.0)
+
+    def lagrangian_gradient(self, d, n, ev, which: int) -> float:
+        """Infinity norm of the gradient of f + m . c with m the multipliers ``ev[.][which]``.
+
+        ``which = 2`` takes y (the inner gradient of L_A); the normal components are taken in
+        the tangent plane (the normalisation's own multiplier removes the radial one).
+        """
+        gq = self.objective_gradient(d)
+        worst = 0.0
+        for g, item in zip(self.groups, ev):
+            U, m = item[0], item[which]
+            nf = n[g.faces]
+            gq += self.scatter(g, m[:, :, None] * nf[:, None, :])
+            gn = np.einsum("fk,fki->fi", m, U)
+            gn -= np.einsum("fi,fi->f", gn, nf)[:, None] * nf
+            worst = max(worst, float(np.abs(gn).max(initial=0.0)),
+                        float(np.abs(m.sum(axis=1)).max(initial=0.0)))
+        return max(worst, float(np.abs(self.free_part(gq)).max(initial=0.0)))
+
+    def stationarity(self, d, n, e, lam) -> float:
+        """Infinity norm of the gradient of the Lagrangian f + lam . c (mean-edge units)."""
+        ev, _ = self.evaluate(d, n, e, lam, 0.0)
+        return self.lagrangian_gradient(d, n, [(U, c, L) for U, c, L in ev], 2)
+
+    # ------------------------------------------------------------------ Newton step
+    def step(self, d, n, ev, kappa: float, exact: bool, shift: float, factor):
+        """Newton (``exact``) or Gauss-Newton step of L_A, the planes eliminated face by face.
+
+        The Hessian of L_A in (d; a_1, a_2, e per face) is ``[[H_qq, H_qp], [H_pq, H_pp]]``
+        with block-diagonal H_pp (3 x 3 per face); eliminating the planes leaves
+        ``(H_qq - H_qp H_pp^-1 H_pq) dq = -g_q + H_qp H_pp^-1 g_p``. The exact Hessian adds
+        the multiplier terms ``y_i [t_1 t_2 0]`` (vertex-normal coupling) and the curvature of
+        the retraction ``-sum y c`` on the normal block; Gauss-Newton drops both. ``shift`` is
+        added to the whole diagonal.
+
+        Returns
+        -------
+        (dz, dplane, basis, slope, system) or None
+            Free displacement step, (F, 3) plane step (a_1, a_2, de), the tangent bases, the
+            directional derivative of L_A and the factorised :class:`_System`; None unless
+            the Hessian is positive definite.
+        """
+        t1, t2 = _plane_basis(n)
+        T = np.stack([t1, t2], axis=1)  # (F, 2, 3) rows t1, t2
+        gq = self.objective_gradient(d)
+        data = self.base.copy()
+        if shift:
+            data[self.pos_diag] += shift
+        blocks, gp = [], []
+        for g, (U, c, y) in zip(self.groups, ev):
+            f, k = len(g.faces), g.k
+            nf, Tf = n[g.faces], T[g.faces]
+            gq += self.scatter(g, y[:, :, None] * nf[:, None, :])
+            a = np.concatenate([np.einsum("fki,fai->fka", U, Tf), np.ones((f, k, 1))], axis=2)
+            gp.append(np.einsum("fk,fka->fa", y, a))
+            Hpp = kappa * np.einsum("fka,fkb->fab", a, a)
+            if exact:
+                Hpp[:, :2, :2] -= np.einsum("fk,fk->f", y, c)[:, None, None] * np.eye(2)
+            if shift:
+                Hpp += shift * np.eye(3)
+            try:
+                np.linalg.cholesky(Hpp)
+            except np.linalg.LinAlgError:
+                return None
+            Hinv = np.linalg.inv(Hpp)
+            # B[f, p, i, :] = d^2 L_A / d plane_p d q_i
+            B = kappa * a.transpose(0, 2, 1)[:, :, :, None] * nf[:, None, None, :]
+            if exact:
+                B[:, :2] += y[:, None, :, None] * Tf[:, :, None, :]
+            B = B.reshape(f, 3, 3 * k)
+            K = -np.matmul(B.transpose(0, 2, 1), np.matmul(Hinv, B))
+            nn = kappa * nf[:, :, None] * nf[:, None, :]
+            for i in range(k):
+                K[:, 3 * i:3 * i + 3, 3 * i:3 * i + 3] += nn
+            data += np.bincount(g.pos, weights=K.reshape(-1)[g.keep], minlength=self.nnz)
+            blocks.append((Hinv, B, a, nf))
+        solve_q = factor(*self.matrices(data))
+        if solve_q is None:
+            return None
+        system = _System(self, blocks, solve_q)
+        xq, xp = system.solve(-gq, [-x for x in gp])
+        if xq is None:
+            return None
+        dz = self.free_part(xq)
+        slope = float(self.free_part(gq) @ dz) + sum(float(np.sum(u * v)) for u, v in zip(gp, xp))
+        system.step = (xq, xp)
+        return dz, system.planes(xp), (t1, t2), slope, system
+
+    @staticmethod
+    def retract(n, e, dplane, basis, alpha: float):
+        """Planes after the step alpha: ``n + alpha (a_1 t_1 + a_2 t_2)`` and ``e + alpha de``,
+        both divided by the new normal's length."""
+        t1, t2 = basis
+        m = n + alpha * (dplane[:, :1] * t1 + dplane[:, 1:2] * t2)
+        s = np.linalg.norm(m, axis=1)
+        return m / s[:, None], (e + alpha * dplane[:, 2]) / s
+
+    # ------------------------------------------------------------------ planarity
+    def planarity(self, d: np.ndarray) -> np.ndarray:
+        """(F,) planarity of q = p + d: largest corner distance to the face's least-squares
+        plane over its mean edge (as :meth:`PolyMesh.face_planarity`, without a new mesh)."""
+        q = self.prob.p + d
+        out = np.zeros(self.F)
+        for g in self.groups:
+            pts = q[g.verts]
+            edge = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2).mean(axis=1)
+            pts = pts - pts.mean(axis=1, keepdims=True)
+            _, vec = np.linalg.eigh(np.einsum("fki,fkj->fij", pts, pts))  # 3 x 3 scatter
+            dist = np.abs(np.einsum("fki,fi->fk", pts, vec[:, :, 0])).max(axis=1)
+            out[g.faces] = np.where(edge > 0, dist / np.where(edge > 0, edge, 1.0), 0.0)
+        return out
+
+
+class _System:
+    """The factorised Newton matrix A of L_A in (vertices; planes), planes eliminated.
+
+    Applies ``A^-1``, the constraint Jacobian J and its transpose, for the multiplier step of
+    :func:`kkt_step`.
+    """
+
+    def __init__(self, model: Model, blocks, solve_q):
+        self.model, self.blocks, self.solve_q = model, blocks, solve_q
+
+    def solve(self, rq: np.ndarray, rp: list):
+        """``A [xq; xp] = [rq; rp]`` with rq (N, 3) (fixed rows ignored), rp per group (f, 3)."""
+        m = self.model
+        rhs = rq.copy()
+        for g, (Hinv, B, _, _), r in zip(m.groups, self.blocks, rp):
+            rhs -= m.scatter(g, np.einsum("fpa,fp->fa", B, np.einsum("fpq,fq->fp", Hinv, r)))
+        z = self.solve_q(m.free_part(rhs))
+        if z is None or not np.all(np.isfinite(z)):
+            return None, None
+        xq = m.from_free(z)
+        xp = []
+        for g, (Hinv, B, _, _), r in zip(m.groups, self.blocks, rp):
+            dq = xq[g.verts].reshape(len(g.faces), -1)
+            xp.append(np.einsum("fpq,fq->fp", Hinv, r - np.einsum("fpa,fa->fp", B, dq)))
+        return xq, xp
+
+    def jac(self, xq: np.ndarray, xp: list) -> list:
+        """Linearised change of every corner constraint, per group (f, k)."""
+        return [np.einsum("fki,fi->fk", xq[g.verts], nf) + np.einsum("fka,fa->fk", a, x)
+                for g, (_, _, a, nf), x in zip(self.model.groups, self.blocks, xp)]
+
+    def jac_t(self, mu: list):
+        """``J^T mu``: (N, 3) vertex part and per-group (f, 3) plane part."""
+        m = self.model
+        rq = np.zeros((m.N, 3))
+        rp = []
+        for g, (_, _, a, nf), u in zip(m.groups, self.blocks, mu):
+            rq += m.scatter(g, u[:, :, None] * nf[:, None, :])
+            rp.append(np.einsum("fk,fka->fa", u, a))
+        return rq, rp
+
+    def kkt(self, gf: np.ndarray, ev, step, kappa: float, *, rtol: float = 1e-2,
+            max_cg: int = 20):
+        """The Newton step of the KKT conditions, from the factorised L_A matrix A.
+
+        The AL step solves ``A dx = -(g_f + J^T y)``; the KKT step ``W dx + J^T lam+ = -g_f``,
+        ``J dx = -c`` (W = A - kappa J^T J) is ``dx = -A^-1 (g_f + J^T mu)`` with
+        ``(J A^-1 J^T) mu = c - J A^-1 g_f`` and ``lam+ = mu - kappa c``. That system is solved
+        by conjugate gradients from ``mu = y`` with the preconditioner kappa: ``kappa J A^-1
+        J^T`` has its eigenvalues at 1 but for the few constraint combinations that J hardly
+        determines (nearly dependent corners), the ones on which the multiplier iteration
+        ``lam += kappa c`` crawls. Each CG step is one solve with the existing factorisation.
+
+        Returns (xq, xp, lam+ per group, cg iterations) or None.
+        """
+        v0q, v0p = self.solve(gf, [np.zeros_like(x) for x in step[1]])
+        if v0q is None:
+            return None
+        c = [item[1] for item in ev]
+        mu = [item[2].copy() for item in ev]
+        wq = -step[0] - v0q
+        wp = [-x - v for x, v in zip(step[1], v0p)]
+        r = [ci + jx for ci, jx in zip(c, self.jac(*step))]  # c + J dx_AL
+
+        def dot(u, v):
+            return float(sum(np.sum(a * b) for a, b in zip(u, v)))
+
+        r0 = max(float(np.abs(x).max(initial=0.0)) for x in r)
+        target = rtol * r0
+        z = [kappa * x for x in r]
+        pdir = [x.copy() for x in z]
+        rz = dot(r, z)
+        it = 0
+        for it in range(1, max_cg + 1):
+            aq, ap = self.solve(*self.jac_t(pdir))
+            if aq is None:
+                return None
+            sp_ = self.jac(aq, ap)
+            curv = dot(pdir, sp_)
+            if not curv > 0:
+                return None
+            step_len = rz / curv
+            mu = [u + step_len * v for u, v in zip(mu, pdir)]
+            wq = wq + step_len * aq
+            wp = [u + step_len * v for u, v in zip(wp, ap)]
+            r = [u - step_len * v for u, v in zip(r, sp_)]
+            if max(float(np.abs(x).max(initial=0.0)) for x in r) <= target:
+                break
+            z = [kappa * x for x in r]
+            rz_new = dot(r, z)
+            pdir = [u + (rz_new / rz) * v for u, v in zip(z, pdir)]
+            rz = rz_new
+        xq = -(v0q + wq)
+        xp = [-(u + v) for u, v in zip(v0p, wp)]
+        lam = [u - kappa * ci for u, ci in zip(mu, c)]
+        return xq, xp, lam, it
+
+    def planes(self, xp: list) -> np.ndarray:
+        """Per-group plane parts -> (F, 3)."""
+        out = np.zeros((self.model.F, 3))
+        for g, x in zip(self.model.groups, xp):
+            out[g.faces] = x
+        return out
+
+
+def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, factor):
+    """Augmented Lagrangian method with Newton / Gauss-Newton inner steps.
+
+    For fixed multipliers lam and penalty kappa, ``L_A = f + lam . c + kappa/2 |c|^2`` is
+    decreased by damped Newton steps: with the exact Hessian of L_A while it is positive
+    definite (quadratic convergence near a minimum), else with its Gauss-Newton part
+    (positive definite), and an Armijo line search on L_A along the retracted step. When the
+    inner gradient is small the multipliers are updated (lam += kappa c) if the constraint
+    violation fell by a factor 4, otherwise kappa grows tenfold (Bertsekas 1982; Nocedal &
+    Wright 2006, Alg. 17.4). The method needs no constraint qualification; the corner
+    constraints lack one on nearly flat meshes.
+
+    Parameters
+    ----------
+    model : Model
+    d, n, e : arrays
+        Start: displacements (N, 3), unit normals (F, 3), offsets (F,).
+    tol, optimality_tol : float
+        Planarity (relative to each face's mean edge) and Lagrangian-gradient tolerances.
+    max_iter : int
+    monitor : callable
+        ``monitor(k, d, planarity, stationarity)`` after every iteration.
+    factor : callable
+        ``factor(full, upper) -> solve`` with ``solve(b) -> x`` for ``full x = b`` (``upper``
+        is its upper triangle), or None unless the matrix is positive definite.
+
+    Returns
+    -------
+    d, n, e, lam, iterations, stationarity, planarity, info
+    """
+    lam = np.zeros(model.M)
+    kappa, c_target = KAPPA0, np.inf
+    info = {"newton_steps": 0, "gauss_newton_steps": 0, "multiplier_updates": 0,
+            "penalty_increases": 0, "backtracks": 0}
+    stationarity, planarity, iterations, inner_steps = np.inf, np.inf, 0, 0
+    skip = skip_next = 0  # after a failed Newton attempt, skip 1, 3, 7... attempts
+    best = (np.inf, 0)  # best stationarity so far and its iteration
+
+    ev, la = model.evaluate(d, n, e, lam, kappa)
+    kkt_ok = False
+    for iterations in range(1, max_iter + 1):
+        damping = 1e-10 * kappa
+        res, exact = None, skip == 0
+        if exact:  # Newton step if the exact Hessian of L_A is positive definite
+            res = model.step(d, n, ev, kappa, True, damping, factor)
+            exact = res is not None
+            skip = skip_next = 0 if exact else 2 * skip_next + 1
+        else:
+            skip -= 1
+        while res is None and damping < 1e6:  # Gauss-Newton: positive definite but for round-off
+            res = model.step(d, n, ev, kappa, False, damping, factor)
+            damping = max(1e-8, 100 * damping)
+        if res is None:
+            log.warning("planarize: no usable step at iteration %d", iterations)
+            break
+        dz, dplane, basis, slope, system = res
+        if kkt_ok:
+            trial = _try_kkt(model, system, d, n, e, ev, basis, kappa, stationarity)
+            if trial is not None:
+                d, n, e, lam_new, cg = trial
+                for g, u in zip(model.groups, lam_new):
+                    lam[g.corners] = u
+                info["kkt_steps"] = info.get("kkt_steps", 0) + 1
+                info["cg_iterations"] = info.get("cg_iterations", 0) + cg
+                info["newton_steps"] += 1
+                ev, la = model.evaluate(d, n, e, lam, kappa)
+                inner_steps = 0
+                c_target = DECREASE * model.violation(ev)
+                stationarity = model.stationarity(d, n, e, lam)
+                planarity = float(model.planarity(d).max(initial=0.0))
+                monitor(iterations, d, planarity, stationarity)
+                log.debug("planarize %d: planarity %.3g stationarity %.3g kkt step (%d cg) kappa "
+                          "%.0e", iterations, planarity, stationarity, cg, kappa)
+                if planarity <= tol and stationarity <= optimality_tol:
+                    break
+                continue
+        alpha = 1.0
+        while True:  # Armijo backtracking on L_A
+            dt = d + alpha * model.from_free(dz)
+            nt, et = model.retract(n, e, dplane, basis, alpha)
+            evt, lat = model.evaluate(dt, nt, et, lam, kappa)
+            if lat <= la + 1e-4 * alpha * slope or alpha < 1e-8:
+                break
+            if abs(slope) <= 1e-13 * max(1.0, abs(la)):
+                alpha = 1.0  # the decrease is below the round-off of L_A: take the full step
+                dt = d + model.from_free(dz)
+                nt, et = model.retract(n, e, dplane, basis, 1.0)
+                evt, lat = model.evaluate(dt, nt, et, lam, kappa)
+                break
+            alpha *= 0.5
+            info["backtracks"] += 1
+        d, n, e, ev, la = dt, nt, et, evt, lat
+        info["newton_steps" if exact else "gauss_newton_steps"] += 1
+        inner_steps += 1
+        # -------------------------------------------- outer update of lam or kappa
+        inner = model.lagrangian_gradient(d, n, ev, 2)
+        c_inf = model.violation(ev)
+        kkt_ok = alpha == 1.0
+        if (inner <= max(0.5 * optimality_tol, 0.1 * kappa * c_inf) or alpha < 1e-8
+                or inner_steps >= MAX_INNER):
+            if c_inf > c_target and c_inf > C_FLOOR and kappa < KAPPA_MAX:
+                kappa = min(KAPPA_MAX, kappa * KAPPA_GROWTH)
+                info["penalty_increases"] += 1
+            else:
+                for g, (_, _, y) in zip(model.groups, ev):
+                    lam[g.corners] = y
+                c_target = DECREASE * c_inf
+                info["multiplier_updates"] += 1
+            inner_steps = 0
+            skip = skip_next = 0
+            ev, la = model.evaluate(d, n, e, lam, kappa)
+        stationarity = model.stationarity(d, n, e, lam)
+        planarity = float(model.planarity(d).max(initial=0.0))
+        monitor(iterations, d, planarity, stationarity)
+        log.debug("planarize %d: planarity %.3g stationarity %.3g inner %.3g step %.3g "
+                  "kappa %.0e %s", iterations, planarity, stationarity, inner, alpha, kappa,
+                  "newton" if exact else "gauss-newton")
+        if planarity <= tol and stationarity <= optimality_tol:
+            break
+        if stationarity < 0.5 * best[0]:
+            best = (stationarity, iterations)
+        elif planarity <= tol and iterations - best[1] >= STALL:
+            info["stalled"] = True  # planar, but the gradient stopped falling: round-off floor
+            break
+    info["kappa"] = kappa
+    return d, n, e, lam, iterations, stationarity, planarity, info
+
+
+def _try_kkt(model: Model, system: _System, d, n, e, ev, basis, kappa, stationarity):
+    """A KKT (SQP) step from the AL factorisation, kept if it halves both the constraint
+    violation and the Lagrangian gradient; else None (the caller takes the AL step)."""
+    gf = model.objective_gradient(d)
+    out = system.kkt(gf, ev, system.step, kappa)
+    if out is None:
+        return None
+    xq, xp, lam_new, cg = out
+    dt = d + xq * model.free_flat.reshape(-1, 3)
+    nt, et = model.retract(n, e, system.planes(xp), basis, 1.0)
+    lam_full = np.zeros(model.M)
+    for g, u in zip(model.groups, lam_new):
+        lam_full[g.corners] = u
+    evt, _ = model.evaluate(dt, nt, et, lam_full, 0.0)
+    c_now, c_new = model.violation(ev), model.violation(evt)
+    st_new = model.stationarity(dt, nt, et, lam_full)
+    log.debug("   kkt trial: cg %d  violation %.3g -> %.3g  stationarity %.3g -> %.3g", cg,
+              c_now, c_new, stationarity, st_new)
+    if not (c_new <= 0.5 * c_now or c_new <= C_FLOOR):
+        return None
+    if not (st_new <= 0.5 * stationarity):
+        return None
+    return dt, nt, et, lam_new, cg
