@@ -155,8 +155,10 @@ def _panel_utilisation(run: Run) -> np.ndarray | None:
     part = np.asarray(cd["part"], dtype=np.int64)
     cell = np.asarray(cd["utilisation"], float)
     n = fab.parts.panels.count
-    if part.size == 0 or part.size != cell.size or part.min() < 0 or part.max() >= n:
+    if part.size == 0 or part.size != cell.size or part.min() < 0:
         return None
+    # the panel boxes' structure lists the net's faces (the panels) first, then the walls
+    panel = part < n
     uls = [name for name, c in an.summary.get("combinations", {}).items() if "check" in c]
     fields = [res.point_data[f"utilisation:{name}"] for name in uls
               if f"utilisation:{name}" in res.point_data]
@@ -168,7 +170,7 @@ def _panel_utilisation(run: Run) -> np.ndarray | None:
         if at_nodes.size == cell.size:
             cell = np.maximum(cell, at_nodes)
     util = np.zeros(n)
-    np.maximum.at(util, part, cell)
+    np.maximum.at(util, part[panel], cell[panel])
     return util
 
 

@@ -98,9 +98,10 @@ def test_small_scene_end_to_end(small_run):
     text = [(layer[o.Attributes.LayerIndex], dict(o.Attributes.GetUserStrings())) for o in model.Objects]
     panel_util = [float(t["utilisation"]) for name, t in text if name == "panels"]
     fem = json.loads((out / "summary.json").read_text())["metrics"]
-    # the panels carry the envelope of the ULS design utilisation, singular points included:
-    # its largest is the analysis's singular peak (the check itself takes the value outside)
-    assert max(panel_util) == pytest.approx(fem["peak_utilisation_singular"], rel=1e-8)
+    # the panels carry the envelope of the ULS design utilisation, singular points included;
+    # with the panel boxes the whole field's peak may lie in a wall, so the panels' largest is
+    # at most the analysis's singular peak (the check itself takes the value outside the discs)
+    assert 0 < max(panel_util) <= fem["peak_utilisation_singular"] * (1 + 1e-12)
     assert fem["max_utilisation"] <= fem["peak_utilisation_singular"]
     # corner-edges: the two ends of the short edge at each of the three corners
     assert [t["support"] for name, t in text if name == "supports"] == ["corner-edges:clamped"] * 6
