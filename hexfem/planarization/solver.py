@@ -25,6 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .convexity import _plane_basis
+from .elimination import PlaneElimination, VertexElimination, _System
 from .problem import _Problem
 
 log = logging.getLogger("hexfem")
@@ -71,58 +72,10 @@ class Model:
         dof[free] = np.arange(3 * int(free.sum())).reshape(-1, 3)
         self.nq = 3 * int(free.sum())
         self.groups = [_Group(mesh, prob, int(k), dof) for k in np.unique(mesh.face_sizes)]
-        self._pattern(dof)
-
-    # ------------------------------------------------------------------ sparsity
-    def _pattern(self, dof: np.ndarray) -> None:
-        """CSR pattern of the vertex system and where every block entry lands in it."""
-        nq, prob = self.nq, self.prob
-        rows, cols = [np.arange(nq)], [np.arange(nq)]
-        for g in self.groups:
-            r = np.broadcast_to(g.dofs[:, :, None], (len(g.faces), 3 * g.k, 3 * g.k))
-            c = np.broadcast_to(g.dofs[:, None, :], r.shape)
-            g.keep = ((r >= 0) & (c >= 0)).reshape(-1)
-            rows.append(r.reshape(-1)[g.keep])
-            cols.append(c.reshape(-1)[g.keep])
-        fair = None
-        if prob.lap is not None:
-            fi = np.flatnonzero(prob.free)
-            ltl = sp.csr_matrix(prob.lap.T @ prob.lap)
-            self.LtL = ltl
-            fair = sp.coo_matrix(2 * prob.fairness * sp.kron(ltl[fi][:, fi], sp.identity(3)))
-            rows.append(fair.row)
-            cols.append(fair.col)
-        else:
-            self.LtL = None
-        keys = np.concatenate(rows) * nq + np.concatenate(cols)
-        uniq, pos = np.unique(keys, return_inverse=True)
-        self.nnz = uniq.size
-        self.indices = (uniq % nq).astype(np.int32)
-        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(uniq // nq, minlength=nq))]).astype(
-            np.int32)
-        sizes = [nq] + [int(g.keep.sum()) for g in self.groups]
-        splits = np.cumsum(sizes)
-        self.pos_diag = pos[: splits[0]]
-        for g, a, b in zip(self.groups, splits[:-1], splits[1:]):
-            g.pos = pos[a:b]
-        base = np.zeros(self.nnz)
-        np.add.at(base, self.pos_diag, np.repeat(2 * prob.w[prob.free], 3))
-        if fair is not None:
-            np.add.at(base, pos[splits[-1]:], fair.data)
-        self.base = base
-        upper = (uniq // nq) <= (uniq % nq)
-        self.upper = np.flatnonzero(upper)
-        urows = (uniq // nq)[upper]
-        self.upper_indices = self.indices[upper]
-        self.upper_indptr = np.concatenate([[0], np.cumsum(np.bincount(urows, minlength=nq))]).astype(
-            np.int32)
-
-    def matrices(self, data: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-        """The full and the upper-triangular CSR matrices with the given pattern values."""
-        shape = (self.nq, self.nq)
-        full = sp.csr_matrix((data, self.indices, self.indptr), shape=shape)
-        upper = sp.csr_matrix((data[self.upper], self.upper_indices, self.upper_indptr), shape=shape)
-        return full, upper
+        self.LtL = None if prob.lap is None else sp.csr_matrix(prob.lap.T @ prob.lap)
+        # no fairness: the vertex block is 3 x 3 block-diagonal, the smaller system is the planes'
+        self.elimination = (VertexElimination(self) if prob.lap is None
+                            else PlaneElimination(self))
 
     # ------------------------------------------------------------------ unknowns
     def free_part(self, a: np.ndarray) -> np.ndarray:
@@ -220,9 +173,6 @@ class Model:
         t1, t2 = _plane_basis(n)
         T = np.stack([t1, t2], axis=1)  # (F, 2, 3) rows t1, t2
         gq = self.objective_gradient(d)
-        data = self.base.copy()
-        if shift:
-            data[self.pos_diag] += shift
         blocks, gp = [], []
         for g, (U, c, y) in zip(self.groups, ev):
             f, k = len(g.faces), g.k
@@ -235,26 +185,14 @@ class Model:
                 Hpp[:, :2, :2] -= np.einsum("fk,fk->f", y, c)[:, None, None] * np.eye(2)
             if shift:
                 Hpp += shift * np.eye(3)
-            try:
-                np.linalg.cholesky(Hpp)
-            except np.linalg.LinAlgError:
-                return None
-            Hinv = np.linalg.inv(Hpp)
             # B[f, p, i, :] = d^2 L_A / d plane_p d q_i
             B = kappa * a.transpose(0, 2, 1)[:, :, :, None] * nf[:, None, None, :]
             if exact:
                 B[:, :2] += y[:, None, :, None] * Tf[:, :, None, :]
-            B = B.reshape(f, 3, 3 * k)
-            K = -np.matmul(B.transpose(0, 2, 1), np.matmul(Hinv, B))
-            nn = kappa * nf[:, :, None] * nf[:, None, :]
-            for i in range(k):
-                K[:, 3 * i:3 * i + 3, 3 * i:3 * i + 3] += nn
-            data += np.bincount(g.pos, weights=K.reshape(-1)[g.keep], minlength=self.nnz)
-            blocks.append((Hinv, B, a, nf))
-        solve_q = factor(*self.matrices(data))
-        if solve_q is None:
+            blocks.append((Hpp, B.reshape(f, 3, 3 * k), a, nf))
+        system = self.elimination.system(blocks, kappa, shift, factor)
+        if system is None:
             return None
-        system = _System(self, blocks, solve_q)
         xq, xp = system.solve(-gq, [-x for x in gp])
         if xq is None:
             return None
@@ -285,111 +223,6 @@ class Model:
             _, vec = np.linalg.eigh(np.einsum("fki,fkj->fij", pts, pts))  # 3 x 3 scatter
             dist = np.abs(np.einsum("fki,fi->fk", pts, vec[:, :, 0])).max(axis=1)
             out[g.faces] = np.where(edge > 0, dist / np.where(edge > 0, edge, 1.0), 0.0)
-        return out
-
-
-class _System:
-    """The factorised Newton matrix A of L_A in (vertices; planes), planes eliminated.
-
-    Applies ``A^-1``, the constraint Jacobian J and its transpose, for the multiplier step of
-    :func:`kkt_step`.
-    """
-
-    def __init__(self, model: Model, blocks, solve_q):
-        self.model, self.blocks, self.solve_q = model, blocks, solve_q
-
-    def solve(self, rq: np.ndarray, rp: list):
-        """``A [xq; xp] = [rq; rp]`` with rq (N, 3) (fixed rows ignored), rp per group (f, 3)."""
-        m = self.model
-        rhs = rq.copy()
-        for g, (Hinv, B, _, _), r in zip(m.groups, self.blocks, rp):
-            rhs -= m.scatter(g, np.einsum("fpa,fp->fa", B, np.einsum("fpq,fq->fp", Hinv, r)))
-        z = self.solve_q(m.free_part(rhs))
-        if z is None or not np.all(np.isfinite(z)):
-            return None, None
-        xq = m.from_free(z)
-        xp = []
-        for g, (Hinv, B, _, _), r in zip(m.groups, self.blocks, rp):
-            dq = xq[g.verts].reshape(len(g.faces), -1)
-            xp.append(np.einsum("fpq,fq->fp", Hinv, r - np.einsum("fpa,fa->fp", B, dq)))
-        return xq, xp
-
-    def jac(self, xq: np.ndarray, xp: list) -> list:
-        """Linearised change of every corner constraint, per group (f, k)."""
-        return [np.einsum("fki,fi->fk", xq[g.verts], nf) + np.einsum("fka,fa->fk", a, x)
-                for g, (_, _, a, nf), x in zip(self.model.groups, self.blocks, xp)]
-
-    def jac_t(self, mu: list):
-        """``J^T mu``: (N, 3) vertex part and per-group (f, 3) plane part."""
-        m = self.model
-        rq = np.zeros((m.N, 3))
-        rp = []
-        for g, (_, _, a, nf), u in zip(m.groups, self.blocks, mu):
-            rq += m.scatter(g, u[:, :, None] * nf[:, None, :])
-            rp.append(np.einsum("fk,fka->fa", u, a))
-        return rq, rp
-
-    def kkt(self, gf: np.ndarray, ev, step, kappa: float, *, rtol: float = 1e-2,
-            max_cg: int = 20):
-        """The Newton step of the KKT conditions, from the factorised L_A matrix A.
-
-        The AL step solves ``A dx = -(g_f + J^T y)``; the KKT step ``W dx + J^T lam+ = -g_f``,
-        ``J dx = -c`` (W = A - kappa J^T J) is ``dx = -A^-1 (g_f + J^T mu)`` with
-        ``(J A^-1 J^T) mu = c - J A^-1 g_f`` and ``lam+ = mu - kappa c``. That system is solved
-        by conjugate gradients from ``mu = y`` with the preconditioner kappa: ``kappa J A^-1
-        J^T`` has its eigenvalues at 1 but for the few constraint combinations that J hardly
-        determines (nearly dependent corners), the ones on which the multiplier iteration
-        ``lam += kappa c`` crawls. Each CG step is one solve with the existing factorisation.
-
-        Returns (xq, xp, lam+ per group, cg iterations) or None.
-        """
-        v0q, v0p = self.solve(gf, [np.zeros_like(x) for x in step[1]])
-        if v0q is None:
-            return None
-        c = [item[1] for item in ev]
-        mu = [item[2].copy() for item in ev]
-        wq = -step[0] - v0q
-        wp = [-x - v for x, v in zip(step[1], v0p)]
-        r = [ci + jx for ci, jx in zip(c, self.jac(*step))]  # c + J dx_AL
-
-        def dot(u, v):
-            return float(sum(np.sum(a * b) for a, b in zip(u, v)))
-
-        r0 = max(float(np.abs(x).max(initial=0.0)) for x in r)
-        target = rtol * r0
-        z = [kappa * x for x in r]
-        pdir = [x.copy() for x in z]
-        rz = dot(r, z)
-        it = 0
-        for it in range(1, max_cg + 1):
-            aq, ap = self.solve(*self.jac_t(pdir))
-            if aq is None:
-                return None
-            sp_ = self.jac(aq, ap)
-            curv = dot(pdir, sp_)
-            if not curv > 0:
-                return None
-            step_len = rz / curv
-            mu = [u + step_len * v for u, v in zip(mu, pdir)]
-            wq = wq + step_len * aq
-            wp = [u + step_len * v for u, v in zip(wp, ap)]
-            r = [u - step_len * v for u, v in zip(r, sp_)]
-            if max(float(np.abs(x).max(initial=0.0)) for x in r) <= target:
-                break
-            z = [kappa * x for x in r]
-            rz_new = dot(r, z)
-            pdir = [u + (rz_new / rz) * v for u, v in zip(z, pdir)]
-            rz = rz_new
-        xq = -(v0q + wq)
-        xp = [-(u + v) for u, v in zip(v0p, wp)]
-        lam = [u - kappa * ci for u, ci in zip(mu, c)]
-        return xq, xp, lam, it
-
-    def planes(self, xp: list) -> np.ndarray:
-        """Per-group plane parts -> (F, 3)."""
-        out = np.zeros((self.model.F, 3))
-        for g, x in zip(self.model.groups, xp):
-            out[g.faces] = x
         return out
 
 
