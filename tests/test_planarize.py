@@ -348,6 +348,46 @@ def test_mixed_polygons_and_a_degenerate_face():
         planarize(mesh.with_vertices(v), fixed=list(f))
 
 
+@pytest.mark.parametrize("exact", [False, True], ids=["gauss-newton", "newton"])
+def test_vertex_and_plane_elimination_give_the_same_newton_step(exact):
+    # Without fairness the Newton matrix is factorised over the planes (vertices eliminated);
+    # eliminating the planes instead (the fairness path) is an independent reduction of the
+    # same block system: both steps must agree to round-off. Dense solves, mixed polygons,
+    # fixed vertices, non-zero multipliers.
+    from hexfem.planarization.elimination import PlaneElimination
+    from hexfem.planarization.local_global import _plane_fit
+    from hexfem.planarization.solver import Model
+    from hexfem.planarization.stage import _prepare
+
+    mesh = mixed_polygons(sphere_cap(6))
+    prob = _prepare(mesh, "corners", None, 0.0)
+    model = Model(prob)
+    rng = np.random.default_rng(3)
+    d = 0.01 * rng.standard_normal((mesh.n_vertices, 3)) * prob.free[:, None]
+    n, off = _plane_fit(prob, prob.p + d)
+    e = off + np.einsum("ij,ij->i", n, prob.ref) + 1e-3 * rng.standard_normal(mesh.n_faces)
+    lam = 0.1 * rng.standard_normal(model.M)
+    kappa = 1e3
+    ev, _ = model.evaluate(d, n, e, lam, kappa)
+
+    def dense(full, upper):
+        a = full.toarray()
+        return lambda b: np.linalg.solve(a, b)
+
+    steps = []
+    for elim in (model.elimination, PlaneElimination(model)):
+        model.elimination = elim
+        res = model.step(d, n, ev, kappa, exact, 1e-9, dense)
+        assert res is not None
+        steps.append(res)
+    assert type(steps[0][4]).__name__ == "_PlaneSystem"
+    assert type(steps[1][4]).__name__ == "_VertexSystem"
+    scale = np.abs(steps[1][0]).max()
+    np.testing.assert_allclose(steps[0][0], steps[1][0], atol=1e-9 * scale)
+    np.testing.assert_allclose(steps[0][1], steps[1][1], atol=1e-9 * np.abs(steps[1][1]).max())
+    assert steps[0][3] == pytest.approx(steps[1][3], rel=1e-9)
+
+
 @pytest.mark.slow
 def test_n90_dome():
     mesh = sphere_cap(90)

@@ -27,6 +27,19 @@ import numpy as np
 import scipy.sparse as sp
 
 
+def _inverse3(a: np.ndarray) -> np.ndarray:
+    """Inverses of a stack (n, 3, 3) of symmetric matrices by cofactors (no zero determinant)."""
+    c00 = a[:, 1, 1] * a[:, 2, 2] - a[:, 1, 2] * a[:, 2, 1]
+    c01 = a[:, 1, 2] * a[:, 2, 0] - a[:, 1, 0] * a[:, 2, 2]
+    c02 = a[:, 1, 0] * a[:, 2, 1] - a[:, 1, 1] * a[:, 2, 0]
+    c11 = a[:, 0, 0] * a[:, 2, 2] - a[:, 0, 2] * a[:, 2, 0]
+    c12 = a[:, 0, 1] * a[:, 2, 0] - a[:, 0, 0] * a[:, 2, 1]
+    c22 = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] * a[:, 1, 0]
+    det = a[:, 0, 0] * c00 + a[:, 0, 1] * c01 + a[:, 0, 2] * c02
+    out = np.stack([c00, c01, c02, c01, c11, c12, c02, c12, c22], axis=1) / det[:, None]
+    return out.reshape(-1, 3, 3)
+
+
 class _Pattern:
     """A fixed CSR pattern of an n x n matrix and where listed entries land in it."""
 
@@ -240,14 +253,13 @@ class VertexElimination:
         v = self.vert[cf]
         start = np.flatnonzero(np.r_[True, v[1:] != v[:-1]])
         deg = np.diff(np.r_[start, v.size])
-        first, second = [], []
-        for r in range(int(deg.max(initial=0))):
-            for s in range(int(deg.max(initial=0))):
-                ok = (deg > r) & (deg > s)
-                first.append(cf[start[ok] + r])
-                second.append(cf[start[ok] + s])
-        self.first = np.concatenate(first) if first else np.zeros(0, dtype=np.int64)
-        self.second = np.concatenate(second) if second else np.zeros(0, dtype=np.int64)
+        # corner pairs at one vertex, by degree: (vertices, r, s) -> corners r and s
+        self.by_degree = [cf[start[deg == k][:, None] + np.arange(k)]
+                          for k in np.unique(deg)]  # (vertices of degree k, k) corners
+        self.first = np.concatenate([np.repeat(c[:, :, None], c.shape[1], axis=2).reshape(-1)
+                                     for c in self.by_degree] or [np.zeros(0, np.int64)])
+        self.second = np.concatenate([np.repeat(c[:, None, :], c.shape[1], axis=1).reshape(-1)
+                                      for c in self.by_degree] or [np.zeros(0, np.int64)])
         self.free_corners = np.flatnonzero(free)
         three = np.arange(3)
 
@@ -257,10 +269,13 @@ class VertexElimination:
             return np.broadcast_to(r, (fi.size, 3, 3)).reshape(-1), np.broadcast_to(
                 c, (fi.size, 3, 3)).reshape(-1)
 
-        faces = np.arange(model.F)
+        faces = np.concatenate([g.faces for g in groups])  # group order, as the blocks come
         dr, dc = block(faces, faces)
         pr, pc = block(self.face[self.first], self.face[self.second])
         self.pattern = _Pattern(3 * model.F, [dr, pr], [dc, pc])
+        self.positions = np.concatenate(self.pattern.pos)
+        vf = self.vert[self.free_corners]
+        self.hqq_index = (9 * vf[:, None] + np.arange(9)).reshape(-1)
         self.w2 = 2 * model.prob.w
 
     def system(self, blocks, kappa: float, shift: float, factor):
@@ -268,25 +283,22 @@ class VertexElimination:
         m, pat = self.model, self.pattern
         N = m.N
         # H_qq per vertex: (2 w + shift) I + kappa sum over its corners of n n^T
-        nn = np.concatenate([np.repeat(kappa * nf[:, :, None] * nf[:, None, :], g.k, axis=0)
-                             for g, (_, _, _, nf) in zip(m.groups, blocks)])
-        Hqq = np.zeros((N, 3, 3))
-        fc = self.free_corners
-        np.add.at(Hqq, self.vert[fc], nn[fc])
+        nf_c = np.concatenate([np.repeat(nf, g.k, axis=0)
+                               for g, (_, _, _, nf) in zip(m.groups, blocks)])[self.free_corners]
+        nn = kappa * nf_c[:, :, None] * nf_c[:, None, :]
+        Hqq = np.bincount(self.hqq_index, weights=nn.reshape(-1), minlength=9 * N).reshape(N, 3, 3)
         Hqq += (self.w2 + shift)[:, None, None] * np.eye(3)
-        Hqq_inv = np.zeros_like(Hqq)
-        free = m.prob.free
-        Hqq_inv[free] = np.linalg.inv(Hqq[free])
+        Hqq_inv = _inverse3(Hqq) * m.prob.free[:, None, None]
         # C per corner (3 plane unknowns x 3 coordinates), group order
         C = np.concatenate([B.reshape(len(g.faces), 3, g.k, 3).transpose(0, 2, 1, 3)
                             .reshape(-1, 3, 3) for g, (_, B, _, _) in zip(m.groups, blocks)])
         X = np.matmul(C, Hqq_inv[self.vert])  # C_c H_qq^-1 (zero at fixed vertices)
-        Hpp = np.zeros((m.F, 3, 3))
-        for g, (H, _, _, _) in zip(m.groups, blocks):
-            Hpp[g.faces] = H
-        data = np.zeros(pat.nnz)
-        pat.add(data, 0, Hpp.reshape(-1))
-        pat.add(data, 1, -np.matmul(X[self.first], C[self.second].transpose(0, 2, 1)).reshape(-1))
+        Hpp = np.concatenate([H for H, _, _, _ in blocks])  # faces in group order
+        # C_r H_qq^-1 C_s^T for every pair of corners (r, s) at one vertex
+        pairs = [np.matmul(X[c][:, :, None], C[c].transpose(0, 1, 3, 2)[:, None]).reshape(-1)
+                 for c in self.by_degree]
+        data = np.bincount(self.positions, weights=np.concatenate(
+            [Hpp.reshape(-1)] + [-x for x in pairs]), minlength=pat.nnz)
         solve_p = factor(*pat.matrices(data))
         if solve_p is None:
             return None

@@ -266,6 +266,7 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
 
     ev, la = model.evaluate(d, n, e, lam, kappa)
     kkt_ok = False
+    kkt_skip = kkt_skip_next = 0  # after a rejected KKT trial, skip 1, 3, 7... (reset by outer updates)
     for iterations in range(1, max_iter + 1):
         damping = 1e-10 * kappa
         res, exact = None, skip == 0
@@ -282,8 +283,11 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
             log.warning("planarize: no usable step at iteration %d", iterations)
             break
         dz, dplane, basis, slope, system = res
-        if kkt_ok:
+        if kkt_ok and kkt_skip > 0:
+            kkt_skip -= 1
+        elif kkt_ok:
             trial = _try_kkt(model, system, d, n, e, ev, basis, kappa, stationarity)
+            kkt_skip = kkt_skip_next = 0 if trial is not None else 2 * kkt_skip_next + 1
             if trial is not None:
                 d, n, e, lam_new, cg = trial
                 for g, u in zip(model.groups, lam_new):
@@ -335,7 +339,7 @@ def solve(model: Model, d, n, e, *, tol, optimality_tol, max_iter, monitor, fact
                 c_target = DECREASE * c_inf
                 info["multiplier_updates"] += 1
             inner_steps = 0
-            skip = skip_next = 0
+            skip = skip_next = kkt_skip = kkt_skip_next = 0
             ev, la = model.evaluate(d, n, e, lam, kappa)
         stationarity = model.stationarity(d, n, e, lam)
         planarity = float(model.planarity(d).max(initial=0.0))
