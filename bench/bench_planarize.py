@@ -15,7 +15,8 @@ Two more sets of rows (issue 20), each against a reference run in this process:
 - ``formfound``: the default form-found net (``form_find(hexagon_net(90).mesh)``: stretch,
   shear and bend springs at rest length, hung from its six corner vertices): planarize to
   1e-9 against 100 plain local-global iterations (kappa = 1e4, no callback) on the same net,
-  with both objectives;
+  with both objectives, the solver's counters (factorisations of the plane system, KKT steps,
+  their conjugate-gradient solves) and its time split (``timings_s``);
 - ``deep``: the deep corner-supported force-density nets (n = 30, 60; linear stretch springs,
   equal weights, 1.5 m rise on the 6 m triangle; free and with the six supports fixed), the
   former solver's hard cases: iterations, planarity, stationarity, time against the same
@@ -29,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import time
@@ -147,7 +149,7 @@ def against_local_global(mesh, *, fixed=None, repeat=3):
             "time_s": t_al, "times_s": times_al, "iterations": r.iterations,
             "converged": r.converged, "planarity_max": r.planarity_max,
             "stationarity": r.stationarity, "objective_m2": float(np.sum(r.closeness_m**2)),
-            "solver": r.solver,
+            "solver": r.solver, "timings_s": r.timings,
         },
         "local_global_100": {
             "time_s": t_lg, "times_s": times_lg, "iterations": k, "kappa": 1e4,
@@ -239,7 +241,9 @@ def main(argv=None) -> int:
     out.write_text(json.dumps({
         "benchmark": "planarize",
         "target_planarity": TARGET,
-        "machine": {"python": platform.python_version(), "processor": platform.machine()},
+        "machine": {"python": platform.python_version(), "processor": platform.machine(),
+                    "cpus": os.cpu_count(), "load_average_at_end": list(os.getloadavg()),
+                    "MKL_NUM_THREADS": os.environ.get("MKL_NUM_THREADS")},
         "notes": "times in s; planarity relative to the face's mean edge; objective = "
                  "sum |q - p|^2; local-global 'fixed' has kappa = 1e4, 'continuation' kappa "
                  "= 1 growing x1.5 per iteration; None = target not reached within the cap",
