@@ -10,11 +10,12 @@ multipliers.
 Each Newton step moves a normal in its tangent plane, ``n + a_1 t_1 + a_2 t_2``, and is
 retracted onto the unit sphere (normal and offset divided by the new length): the step then
 never leaves ``|n| = 1``, which a linearised normalisation constraint does by the square of
-the rotation. A face's plane unknowns ``(a_1, a_2, e)`` touch only its own corners, so they
-are eliminated face by face (a 3 x 3 block each, vectorised over the faces of one size) and
-the linear system is over the vertices alone: ``3 N`` unknowns with the sparsity of the
-face-vertex graph, assembled into a fixed pattern so the factorisation can reuse its
-ordering.
+the rotation. A face's plane unknowns ``(a_1, a_2, e)`` touch only its own corners and,
+without fairness, a vertex's displacement touches only its own corners too, so the Newton
+system is reduced to one kind of unknown (:mod:`hexfem.planarization.elimination`): to the
+planes (3 F unknowns, vertices eliminated vertex by vertex) without fairness, to the free
+vertices (planes eliminated face by face) with it; either is assembled into a fixed pattern
+so the factorisation can reuse its ordering.
 """
 
 from __future__ import annotations
@@ -154,11 +155,11 @@ class Model:
 
     # ------------------------------------------------------------------ Newton step
     def step(self, d, n, ev, kappa: float, exact: bool, shift: float, factor):
-        """Newton (``exact``) or Gauss-Newton step of L_A, the planes eliminated face by face.
+        """Newton (``exact``) or Gauss-Newton step of L_A, reduced by ``self.elimination``.
 
         The Hessian of L_A in (d; a_1, a_2, e per face) is ``[[H_qq, H_qp], [H_pq, H_pp]]``
-        with block-diagonal H_pp (3 x 3 per face); eliminating the planes leaves
-        ``(H_qq - H_qp H_pp^-1 H_pq) dq = -g_q + H_qp H_pp^-1 g_p``. The exact Hessian adds
+        with block-diagonal H_pp (3 x 3 per face), and H_qq block-diagonal (3 x 3 per vertex)
+        without fairness; one block is eliminated (see :mod:`.elimination`). The exact Hessian adds
         the multiplier terms ``y_i [t_1 t_2 0]`` (vertex-normal coupling) and the curvature of
         the retraction ``-sum y c`` on the normal block; Gauss-Newton drops both. ``shift`` is
         added to the whole diagonal.
