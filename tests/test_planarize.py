@@ -16,6 +16,7 @@ import pytest
 from scipy.optimize import minimize
 
 from hexfem import GeometryWarning, PolyMesh, hexagon_net
+from hexfem.formfinding import form_find
 from hexfem.errors import ConvergenceError, ConvergenceWarning, InputError
 from hexfem.net.io import read_obj, write_obj
 from hexfem.planarization import face_convexity, local_global, planarize
@@ -202,8 +203,9 @@ def test_three_fixed_vertices_determine_the_plane_of_a_quad():
 # ====================================================================== independent solve
 @pytest.mark.parametrize(
     "make, fixed, weighted",
-    [(lambda: elliptic_dome(9), (), False), (lambda: saddle(9), "corners", True)],
-    ids=["dome-free", "saddle-corners-weighted"],
+    [(lambda: elliptic_dome(9), (), False), (lambda: saddle(9), "corners", True),
+     (lambda: form_find(hexagon_net(9).mesh).mesh, (), False)],
+    ids=["dome-free", "saddle-corners-weighted", "form-found-free"],
 )
 def test_matches_an_independent_scipy_solve(make, fixed, weighted):
     mesh = make()
@@ -214,7 +216,8 @@ def test_matches_an_independent_scipy_solve(make, fixed, weighted):
     r = quiet(planarize, mesh, fixed=fixed or None, weights=w, tol=1e-12)
     q_ref, obj_ref = scipy_planarize(mesh, fixed=ids, weights=w)
     ww = np.ones(mesh.n_vertices) if w is None else w
-    # measured: objectives 3e-11 / 2e-12 apart, vertices 2e-8 / 2e-7 of the mean edge (SLSQP
+    # measured: objectives 3e-11 / 2e-12 / 2e-12 apart (the form-found net: planarize's 1.8e-12
+    # lower), vertices 2e-8 / 2e-7 / 5e-8 of the mean edge (SLSQP
     # stops on its ftol = 1e-13 where the objective is flat, so positions agree less closely)
     assert float(np.sum(ww * r.closeness_m**2)) == pytest.approx(obj_ref, rel=1e-9)
     np.testing.assert_allclose(r.vertices, q_ref, atol=2e-6 * float(mesh.edge_lengths.mean()))
