@@ -180,8 +180,9 @@ class AnalysisSection:
                        lo=1000)
     walls: bool = _f(True, "analyse the panel boxes as built (panels, the walls and joints of [fabricate]); "
                      "false: the panels alone")
-    wall_plies: int = _f(1, "with walls: plies of an interior wall, 1 (one wall per edge, as the bill of "
-                         "materials counts it) or 2 (each box its own wall: 2 x wall_thickness)", choices=(1, 2))
+    wall_plies: int = _f(2, "with walls: plies of an interior wall, 2 (as fabricated: each box its own wall, "
+                         "the two bolted face to face: 2 x wall_thickness; analysed mass = bill of materials) "
+                         "or 1 (one wall of wall_thickness per edge: less than the bill)", choices=(1, 2))
     compare_panels: bool = _f(True, "with walls: analyse the panels alone too and report both side by side")
 
 

@@ -237,12 +237,12 @@ def test_bill_masses_are_volume_times_density(sphere):
     p = fab.parts
     dens = {"panel": get_material("plywood").density, "wall": get_material("plywood").density,
             "joint": get_material("petg").density}
-    vols = {"panel": p.panels.volume.sum(), "wall": p.walls.volume.sum(), "joint": p.joints.volume.sum()}
+    vols = {"panel": p.panels.volume.sum(), "wall": p.plies.volume.sum(), "joint": p.joints.volume.sum()}
     for row in bom["parts"]:
         assert row["mass_kg"] == pytest.approx(vols[row["part"]] * dens[row["part"]], rel=1e-12)
     assert bom["total_mass_kg"] == pytest.approx(sum(vols[k] * dens[k] for k in vols), rel=1e-12)
     ply = [m for m in bom["materials"] if m["material"] == "plywood"][0]
-    assert ply["count"] == mesh.n_faces + mesh.n_edges
+    assert ply["count"] == mesh.n_faces + int(mesh.face_sizes.sum())  # panels + one wall ply per box side
     s = fab.summary()
     assert s["counts"]["joints"] == mesh.n_vertices and s["total_mass_kg"] == bom["total_mass_kg"]
 
@@ -315,3 +315,167 @@ def test_flat_net_pilots_lie_on_screw_axes(flat):
         u, v = w.holes.uv[k]
         L = net.side / net.n
         assert 0.004 <= u <= L - 0.004 and -0.1 + 0.004 <= v <= -0.004
+
+
+# ------------------------------------------------------------------------------ wall plies
+def _bowl(mesh):
+    """The sphere net mirrored in z with its faces kept: a bowl, its folds valleys seen from the panels."""
+    from hexfem.net.polymesh import PolyMesh
+
+    return PolyMesh.from_faces(mesh.vertices * np.array([1.0, 1.0, -1.0]), list(mesh.faces))
+
+
+@pytest.fixture(scope="module")
+def bowl(sphere):
+    mesh = _bowl(sphere[0])
+    return mesh, fabricate(mesh, wall_height=0.1)
+
+
+def _sides(mesh):
+    """(face, side, a, b) of every box side by plain loops: side k of face f runs from corner k to k + 1."""
+    return [(f, k, int(face[k]), int(face[(k + 1) % len(face)]))
+            for f, face in enumerate(mesh.faces) for k in range(len(face))]
+
+
+@pytest.mark.parametrize("which", ["sphere", "flat", "bowl"])
+def test_one_wall_ply_per_box_side(which, sphere, flat, bowl):
+    # the number of wall parts is an invariant of the net: sum of the faces' edge counts
+    # = 2 x interior edges + boundary edges (each box its own wall on each of its sides)
+    mesh, fab = {"sphere": sphere[::2], "flat": (flat[0].mesh, flat[1]), "bowl": bowl}[which]
+    sides = _sides(mesh)
+    uses: dict[tuple, list] = {}
+    for f, k, a, b in sides:
+        uses.setdefault(tuple(sorted((a, b))), []).append(f)
+    interior = sum(len(v) == 2 for v in uses.values())
+    boundary = sum(len(v) == 1 for v in uses.values())
+    pl = fab.parts.plies
+    assert pl.count == len(sides) == 2 * interior + boundary
+    assert fab.summary()["counts"]["walls"] == pl.count and fab.summary()["counts"]["wall_planes"] == len(uses)
+    assert bill_of_materials(fab)["parts"][1]["count"] == pl.count
+    edges = fab.parts.walls.edges
+    for m, (f, k, a, b) in enumerate(sides):
+        assert (pl.face[m], pl.side[m]) == (f, k)
+        assert tuple(edges[pl.edge[m]]) == tuple(sorted((a, b)))
+    # an interior edge: its two boxes' plies, one on either side of the wall plane
+    for e in np.flatnonzero(np.bincount(pl.edge) == 2):
+        m = np.flatnonzero(pl.edge == e)
+        assert set(pl.face[m]) == set(uses[tuple(edges[e])]) and pl.sign[m].sum() == 0
+
+
+def _margin(p, q):
+    """Radius of the largest ball inside both convex hulls (a linear programme on their facets):
+    > 0 the solids overlap, 0 they touch, < 0 they are apart."""
+    from scipy.optimize import linprog
+    from scipy.spatial import ConvexHull
+
+    eq = np.concatenate([ConvexHull(p).equations, ConvexHull(q).equations])  # n . x + c <= 0, |n| = 1
+    res = linprog([0, 0, 0, -1.0], A_ub=np.column_stack([eq[:, :3], np.ones(len(eq))]), b_ub=-eq[:, 3],
+                  bounds=[(None, None)] * 3 + [(None, 1.0)])
+    assert res.status == 0
+    return -res.fun
+
+
+@pytest.mark.parametrize("which", ["sphere", "bowl"])
+def test_plies_touch_on_their_wall_plane_and_panels_sit_on_their_plies(which, sphere, bowl):
+    # ridges (sphere) and valleys (bowl): the two plies of an interior edge are disjoint solids
+    # touching on the wall plane (the largest ball inside both has radius 0: overlap volume 0,
+    # separation 0); so are the plies of one box at a corner (their mitre), and every panel and
+    # every ply at its vertices (a panel on its plies' bevelled tops). Panels against panels are
+    # not checked: they are extruded along their own normals (an overlap in valleys).
+    mesh, fab = {"sphere": sphere[::2], "bowl": bowl}[which]
+    pl, pan = fab.parts.plies, fab.parts.panels
+    edges = fab.parts.walls.edges
+    solids = [pl.points[m] for m in range(pl.count)]
+    verts = [set(edges[e].tolist()) for e in pl.edge]
+    for f in range(pan.count):
+        s = slice(pan.offsets[f], pan.offsets[f + 1])
+        solids.append(np.concatenate([pan.bottom[s], pan.top[s]]))
+        verts.append(set(mesh.faces[f].tolist()))
+    size = 1e-12 * 6.0
+    n_pairs = 0
+    for i in range(len(solids)):
+        for j in range(i + 1, len(solids)):
+            if j >= pl.count and i >= pl.count or not verts[i] & verts[j]:
+                continue
+            r = _margin(solids[i], solids[j])
+            assert r <= size, (i, j, r)
+            if j < pl.count and pl.edge[i] == pl.edge[j]:
+                assert r >= -size  # touching: separation 0
+            n_pairs += 1
+    assert n_pairs > 2 * pl.count
+    # the outer faces of an edge's two plies are its wall plane's cut outline; the tops lie in
+    # the panel's underside (the face plane), the panel above it
+    nf = fab.face_normals
+    for m in range(pl.count):
+        f = pl.face[m]
+        v0 = mesh.vertices[mesh.faces[f][0]]
+        np.testing.assert_allclose(pl.outer[m], fab.parts.walls.mid_corners[pl.edge[m]], atol=0)
+        top = np.concatenate([pl.outer[m, :2], pl.inner[m, :2]])
+        np.testing.assert_allclose((top - v0) @ nf[f], 0.0, atol=1e-12)
+        assert np.all((pl.points[m] - v0) @ nf[f] <= 1e-12)
+        # the inner face is the outer one moved by the thickness into the box
+        np.testing.assert_allclose((pl.inner[m] - pl.outer[m]) @ pl.normal[m], pl.thickness, rtol=1e-12)
+
+
+def test_bolt_holes_through_both_plies_are_coaxial_and_pilots_enter_from_their_screw(sphere):
+    mesh, _, fab = sphere
+    pl, w, jo = fab.parts.plies, fab.parts.walls, fab.parts.joints
+    h = pl.holes
+    bolts = h.kind == "bolt"
+    n_edge_bolts = np.bincount(w.holes.part[w.holes.kind == "bolt"], minlength=w.count)
+    # every bolt of the wall plane passes through every ply of its edge
+    assert bolts.sum() == int((n_edge_bolts * np.bincount(pl.edge, minlength=w.count)).sum())
+    for e in np.flatnonzero(np.bincount(pl.edge) == 2):
+        m1, m2 = np.flatnonzero(pl.edge == e)
+        b1 = np.flatnonzero(bolts & (h.part == m1))
+        b2 = np.flatnonzero(bolts & (h.part == m2))
+        assert len(b1) == len(b2) == n_edge_bolts[e] > 0
+        for k in b1:
+            # the hole pair on one line: parallel axes and the other's centre on this one's axis
+            d = h.center[b2] - h.center[k]
+            dist = np.linalg.norm(d - (d @ h.axis[k])[:, None] * h.axis[k], axis=1)
+            assert dist.min() < 1e-12
+            assert abs(abs(h.axis[b2[np.argmin(dist)]] @ h.axis[k]) - 1) < 1e-12
+            assert abs(abs(h.axis[k] @ w.normal[e]) - 1) < 1e-12  # square to the wall plane
+    # a pilot belongs to the ply on the side its screw comes from (the screw's aperture centre)
+    pil = np.flatnonzero(h.kind == "pilot")
+    assert pil.size == jo.holes.count
+    for k in pil:
+        m = h.part[k]
+        j = np.argmin(np.linalg.norm(np.cross(h.center[k] - jo.holes.center, jo.holes.axis), axis=1))
+        side = np.sign((jo.holes.center[j] - h.center[k]) @ w.normal[pl.edge[m]])
+        if np.bincount(pl.edge)[pl.edge[m]] == 2:
+            assert side == pl.sign[m]
+
+
+def test_bill_wall_mass_from_the_ply_outlines(sphere):
+    # each ply is a prismatoid between its parallel outer and inner faces (planes t_w apart):
+    # V = t/6 (A_outer + A_inner + 4 A_mid), A_mid the section through the midpoints of its
+    # straight lateral edges; less pi (d/2)^2 t per hole (drilled square to the faces);
+    # areas by the shoelace formula of the outlines in the parts' 2-D frames
+    mesh, _, fab = sphere
+    pl = fab.parts.plies
+
+    def shoelace(uv):
+        return 0.5 * np.abs(np.sum(uv[..., 0] * np.roll(uv[..., 1], -1, axis=-1)
+                                   - np.roll(uv[..., 0], -1, axis=-1) * uv[..., 1], axis=-1))
+
+    t = fab.options["wall_thickness"]
+    v = t / 6 * (shoelace(pl.uv) + shoelace(pl.inner_uv) + 4 * shoelace(0.5 * (pl.uv + pl.inner_uv)))
+    holes = np.bincount(pl.holes.part, weights=np.pi * (0.5 * pl.holes.diameter) ** 2 * t, minlength=pl.count)
+    rho = get_material("plywood").density
+    row = [r for r in bill_of_materials(fab)["parts"] if r["part"] == "wall"][0]
+    assert row["mass_kg"] == pytest.approx(float(np.sum(v - holes)) * rho, rel=1e-12)
+    assert row["area_m2"] == pytest.approx(float(shoelace(pl.uv).sum()), rel=1e-12)
+    # the mitres and bevels take 1-2 % off the plain outline x thickness
+    plain = float(np.sum(shoelace(pl.uv) * t - holes)) * rho
+    assert 0.97 * plain < row["mass_kg"] < plain
+
+
+def test_too_thick_plies_for_their_mitres_are_refused(sphere):
+    # mitred at a 120 degree box corner, a ply's inner face is 2 t / sqrt(3) shorter than its
+    # outer one: on the shortest edge (0.55 m) it vanishes at t = 0.55 sqrt(3) / 2 = 0.48 m
+    mesh = sphere[0]
+    assert mesh.edge_lengths.min() * np.sqrt(3) / 2 < 0.5
+    with pytest.raises(InputError, match=r"wall_thickness=0.5 m is too large for the wall of box \d+ on edge"):
+        fabricate(mesh, wall_height=0.1, wall_thickness=0.5)

@@ -46,10 +46,16 @@ def test_ear_clipping_tiles_non_convex_polygons(seed):
 def test_part_meshes_are_closed_outward_and_hold_the_parts_volumes(fab):
     p = fab.parts
     meshes = part_meshes(fab)
-    volume = {"panel": p.panels.area * p.panels.thickness, "wall": p.walls.area * p.walls.thickness,
-              "joint": p.joints.solid_volume}
+    # a ply is a prismatoid between its parallel outer and inner faces: V = t/6 (A_o + A_i + 4 A_mid)
+    # with the mid-depth section through the midpoints of its straight lateral edges
+    def area(pts):
+        return 0.5 * np.linalg.norm(np.cross(pts[:, 2] - pts[:, 0], pts[:, 3] - pts[:, 1]), axis=1)
+
+    pl = p.plies
+    ply_volume = pl.thickness / 6 * (area(pl.outer) + area(pl.inner) + 4 * area(0.5 * (pl.outer + pl.inner)))
+    volume = {"panel": p.panels.area * p.panels.thickness, "wall": ply_volume, "joint": p.joints.solid_volume}
     for kind, pm in meshes.items():
-        assert pm.count == {"panel": p.panels.count, "wall": p.walls.count, "joint": p.joints.count}[kind]
+        assert pm.count == {"panel": p.panels.count, "wall": fab.mesh.face_sizes.sum(), "joint": p.joints.count}[kind]
         for i in range(pm.count):
             check = check_closed_surface(*pm.mesh(i))
             assert check["watertight"], (kind, i, check)
@@ -86,7 +92,7 @@ def test_3dm_reread_has_every_part_on_its_layer_with_user_text(fab, tmp_path):
     assert model.ArchiveVersion == 70 and model.Settings.ModelAbsoluteTolerance == 1e-4
     layers = _by_layer(model)
     assert list(layers) == list(LAYERS)
-    counts = {"panels": p.panels.count, "walls": p.walls.count, "joints": p.joints.count,
+    counts = {"panels": p.panels.count, "walls": int(fab.mesh.face_sizes.sum()), "joints": p.joints.count,
               "supports": corners.size, "node axes": fab.mesh.n_vertices}
     assert {k: len(v) for k, v in layers.items()} == counts == info["objects"]
 
@@ -104,11 +110,17 @@ def test_3dm_reread_has_every_part_on_its_layer_with_user_text(fab, tmp_path):
         assert float(text["e_dev_m"]) == pytest.approx(e_dev[corners_f].max(), rel=1e-8)
         assert float(text["utilisation"]) == pytest.approx(util[f], rel=1e-8)
         assert float(text["planarity_m"]) == pytest.approx(fab.face_planarity[f], rel=1e-8, abs=1e-15)
-    for e, obj in enumerate(layers["walls"]):
+    # one wall ply per box side, in face-corner order: box f's side k runs from corner k to k + 1
+    edge_id = {tuple(ed): i for i, ed in enumerate(p.walls.edges.tolist())}
+    sides = [(f, k, edge_id[tuple(sorted((int(face[k]), int(face[(k + 1) % len(face)]))))])
+             for f, face in enumerate(fab.mesh.faces) for k in range(len(face))]
+    for m, obj in enumerate(layers["walls"]):
         text = _text(obj)
+        f, k, e = sides[m]
         a, b = p.walls.edges[e]
-        assert text["id"] == f"W{e} v{a}-v{b}" and text["kind"] == "wall" and text["vertices"] == f"{a},{b}"
-        assert np.array_equal(_vertices(obj.Geometry), meshes["wall"].mesh(e)[0])
+        assert text["id"] == f"B{f}-S{k} W{e} v{a}-v{b}" and text["kind"] == "wall" and text["vertices"] == f"{a},{b}"
+        assert (text["box"], text["side"], text["edge"], text["index"]) == (str(f), str(k), str(e), str(m))
+        assert np.array_equal(_vertices(obj.Geometry), meshes["wall"].mesh(m)[0])
         ends = [float(x) for x in text["e_dev_ends_m"].split(",")]
         assert ends == pytest.approx(fab.e_dev_edge[e], rel=1e-8)
         assert float(text["utilisation"]) == pytest.approx(wall_util[e], rel=1e-8)
@@ -146,7 +158,7 @@ def test_without_analysis_the_panels_say_not_analysed(fab, tmp_path):
     assert {_text(o)["utilisation"] for o in layers["walls"]} == {NOT_ANALYSED}  # panels-only analyses
     assert {_text(o)["utilisation"] for o in layers["joints"]} == {NOT_ANALYSED}
     assert layers["supports"] == []
-    with pytest.raises(InputError, match=r"wall_utilisation must have one value per wall \(%d\)" % fab.parts.walls.count):
+    with pytest.raises(InputError, match=r"wall_utilisation must have one value per wall plane \(%d\)" % fab.parts.walls.count):
         write_rhino(fab, tmp_path / "b.3dm", wall_utilisation=np.ones(fab.parts.walls.count + 1))
 
 

@@ -43,15 +43,27 @@ def test_dxf_reopens_with_every_part_hole_and_label(shop):
 
     fab, d, _ = shop
     p = fab.parts
+    # one wall ply per box side (face f, corner k -> k + 1): 2 per interior edge, 1 per boundary edge
+    edge_id = {tuple(ed): i for i, ed in enumerate(p.walls.edges.tolist())}
+    ply_labels = set()
+    for f, face in enumerate(fab.mesh.faces):
+        for k in range(len(face)):
+            a, b = sorted((int(face[k]), int(face[(k + 1) % len(face)])))
+            ply_labels.add(f"B{f}-S{k} W{edge_id[(a, b)]} v{a}-v{b}")
+    n_plies = 2 * int((fab.mesh.edge_face_count == 2).sum()) + int((fab.mesh.edge_face_count == 1).sum())
+    assert len(ply_labels) == n_plies == p.plies.count
     for name, part, labels in (
         ("panels.dxf", p.panels, {f"P{f}" for f in range(p.panels.count)}),
-        ("walls.dxf", p.walls, {f"W{e} v{a}-v{b}" for e, (a, b) in enumerate(p.walls.edges.tolist())}),
+        ("walls.dxf", p.plies, ply_labels),
     ):
         doc = ezdxf.readfile(d / name)
         assert doc.header["$INSUNITS"] == 4
         msp = doc.modelspace()
-        polys = msp.query("LWPOLYLINE")
-        assert len(polys) == part.count and all(pl.closed for pl in polys)
+        polys = msp.query('LWPOLYLINE[layer=="CUT"]')
+        assert len(polys) == len(labels) and all(pl.closed for pl in polys)
+        if name == "walls.dxf":  # each ply's inner face (bevels and mitres) beside its cut outline
+            bevels = msp.query('LWPOLYLINE[layer=="BEVEL"]')
+            assert len(bevels) == len(labels) and all(pl.closed for pl in bevels)
         circles = msp.query("CIRCLE")
         assert len(circles) == part.holes.count
         np.testing.assert_allclose(
@@ -136,11 +148,11 @@ def test_step_reopens_with_every_part(shop):
         tags = gmsh.model.occ.importShapes(str(d / "assembly.step"))
         gmsh.model.occ.synchronize()
         vols = [t for dim, t in tags if dim == 3]
-        assert len(vols) == p.panels.count + p.walls.count + p.joints.count
+        assert len(vols) == p.panels.count + p.plies.count + p.joints.count
         masses = np.array([gmsh.model.occ.getMass(3, v) for v in vols]) / MM**3
     # OpenCASCADE's volumes of the holed solids are the library's volumes net of holes
     # (cylinders perpendicular through flat parts: exactly pi r^2 t each)
-    expect = np.concatenate([p.joints.volume, p.panels.volume, p.walls.volume])
+    expect = np.concatenate([p.joints.volume, p.panels.volume, p.plies.volume])
     np.testing.assert_allclose(masses, expect, rtol=1e-7)
 
 
@@ -148,7 +160,7 @@ def test_bom_files_match_volume_times_density(shop):
     fab, d, _ = shop
     bom = json.loads((d / "bom.json").read_text())
     dens = {m["name"]: m["density_kg_m3"] for m in fab.options["materials"].values()}
-    vols = {"panel": fab.parts.panels.volume.sum(), "wall": fab.parts.walls.volume.sum(),
+    vols = {"panel": fab.parts.panels.volume.sum(), "wall": fab.parts.plies.volume.sum(),
             "joint": fab.parts.joints.volume.sum()}
     for row in bom["parts"]:
         assert row["mass_kg"] == pytest.approx(vols[row["part"]] * dens[row["material"]], rel=1e-12)
@@ -159,7 +171,7 @@ def test_bom_files_match_volume_times_density(shop):
     total = [r for r in rows if r["group"] == "total"][0]
     assert float(total["mass_kg"]) == pytest.approx(bom["total_mass_kg"], rel=1e-12)
     per_part = list(csv.DictReader((d / "parts.csv").open()))
-    assert len(per_part) == fab.parts.panels.count + fab.parts.walls.count + fab.parts.joints.count
+    assert len(per_part) == fab.parts.panels.count + fab.parts.plies.count + fab.parts.joints.count
     assert sum(float(r["mass_kg"]) for r in per_part) == pytest.approx(bom["total_mass_kg"], rel=1e-9)
 
 

@@ -1,4 +1,5 @@
-"""Fabrication: node axes (axes), averaged normals and e_dev (normals), panels and walls,
+"""Fabrication: node axes (axes), averaged normals and e_dev (normals), panels and wall planes
+(panels), the wall plies built on them (plies),
 pyramid joints, holes, the stage ``fabricate`` (stage), the parts' meshes (partmesh) and the shop
 files (DXF, STL, STEP, 3DM, walls.obj, BOM: shopfiles, stl, step, rhino)."""
 
@@ -12,6 +13,7 @@ from .stage import (
     Panels,
     Parts,
     Walls,
+    WallPlies,
     averaged_normals,
     bill_of_materials,
     deviation_error,
@@ -19,5 +21,5 @@ from .stage import (
 )
 
 __all__ = ["AVERAGING", "AXES", "WALL_NORMALS", "BoundarySolve", "Fabrication", "Holes", "Joints", "NodeAxes",
-           "Panels", "Parts", "Walls", "averaged_normals", "bill_of_materials", "deviation_error", "fabricate",
+           "Panels", "Parts", "WallPlies", "Walls", "averaged_normals", "bill_of_materials", "deviation_error", "fabricate",
            "node_axes"]

@@ -23,7 +23,7 @@ class Holes:
     center : (H, 3)
         Centre on the part's reference surface [m].
     axis : (H, 3)
-        Unit drilling direction.
+        Unit drilling direction (pilot holes: the joint screw's axis).
     uv : (H, 2)
         Centre in the part's 2-D frame (panels and walls; NaN for joints) [m].
     diameter : (H,)
@@ -218,7 +218,8 @@ def pilot_holes(walls: dict, screws: list[tuple], *, screw_diameter: float) -> t
     uvp = frame_uv(center, wo, walls["x_axis"][e_h], walls["y_axis"][e_h])
     margin = inside_margin(uvp, ccw(walls["uv"][e_h]))
     ok = margin >= r
-    pilots = Holes.uniform(e_h[ok], center[ok], wn[ok], uvp[ok], diameter=screw_diameter,
+    # drilled along the screw (the ply it enters: :func:`hexfem.fabrication.plies.ply_holes`)
+    pilots = Holes.uniform(e_h[ok], center[ok], a_all[hit][ok], uvp[ok], diameter=screw_diameter,
                            depth=walls["thickness"], kind="pilot")
     return pilots, int(e_all.size - ok.sum())
 

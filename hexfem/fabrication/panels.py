@@ -1,4 +1,4 @@
-"""Panels with thickness on the face planes and walls hanging from the edges."""
+"""Panels with thickness on the face planes and the wall planes hanging from the edges."""
 
 from __future__ import annotations
 
@@ -62,7 +62,11 @@ class Panels:
 
 @dataclass(frozen=True, eq=False)
 class Walls:
-    """One wall per edge: quads hanging from the edges along the node axes.
+    """The wall planes, one per net edge: quads hanging from the edges along the node axes.
+
+    Where two panel boxes meet, their two wall plies (:class:`hexfem.fabrication.plies.WallPlies`,
+    the parts built and billed) touch on this plane, one on either side; on the boundary the
+    one ply's outer face lies on it. The FEM's walls are these quads (their mid-surfaces).
 
     Attributes
     ----------
@@ -81,8 +85,12 @@ class Walls:
         The cut part's corners in 3D: ``corners`` projected onto the least-squares plane (the
         wall's mid-plane; what walls.obj and the STEP assembly hold).
     height, thickness : float
-    area, volume : (E,)
+        Wall height and the thickness of one ply [m].
+    area : (E,)
+        Area of the cut outline [m²].
     holes : Holes
+        On the plane (``part`` = edge): the bolt rows (each bolt through every ply of its
+        edge) and the pilot holes of the joint screws (``axis`` the screw's).
     """
 
     edges: np.ndarray
@@ -97,12 +105,11 @@ class Walls:
     height: float
     thickness: float
     area: np.ndarray
-    volume: np.ndarray
     holes: Holes
 
     @property
     def count(self) -> int:
-        """Number of walls."""
+        """Number of wall planes (net edges)."""
         return int(self.edges.shape[0])
 
 
@@ -157,7 +164,7 @@ def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, *, thickness,
 
 def build_walls(mesh: PolyMesh, n_edge: np.ndarray, axes: np.ndarray, *, height, thickness,
                 wall_normal) -> dict:
-    """Wall geometry of every edge, as the fields of :class:`Walls` but ``volume`` and ``holes``.
+    """Wall-plane geometry of every edge, as the fields of :class:`Walls` but ``holes``.
 
     Parameters
     ----------

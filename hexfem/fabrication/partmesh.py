@@ -3,10 +3,9 @@
 * Panel f: its corners on the face plane (``Panels.bottom``) then the same corners moved by the
   thickness (``Panels.top``); the outline is ear-clipped in the panel's own frame (non-convex
   panels included), the sides are two triangles per edge.
-* Wall e: the flat cut part as :mod:`hexfem.fabrication.step` builds it: the outline
-  (v_i, v_j, v_j - h n_j, v_i - h n_i) projected to the wall's least-squares plane, on both
-  faces ``t/2`` either side of it along the wall normal (first the face from which the
-  outline runs clockwise).
+* Wall ply m (:mod:`hexfem.fabrication.plies`): the hexahedron of its outer face (on the wall
+  plane, the corners v_i, v_j, bottom at v_j, bottom at v_i) then its inner face (the same
+  order), as :mod:`hexfem.fabrication.step` builds it.
 * Joint j: the closed hollow pyramid (``Joints.mesh``), or with ``joint_apertures`` the
   print mesh with its screw apertures (:func:`hexfem.fabrication.stl.joint_print_mesh`).
 
@@ -20,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..net.geometry import triangulate_polygon
-from .panels import Panels, Walls
+from .panels import Panels
+from .plies import WallPlies, hexahedron_triangles
 from .stage import Fabrication
 
 __all__ = ["PartMeshes", "panel_meshes", "wall_meshes", "joint_meshes", "part_meshes"]
@@ -99,18 +99,11 @@ def panel_meshes(panels: Panels) -> PartMeshes:
     return _stack("panel", out)
 
 
-def wall_meshes(walls: Walls) -> PartMeshes:
-    """Walls as the flat cut parts in place: the projected outline at -t/2 and +t/2 along the normal."""
-    o, x, y, n = walls.origin, walls.x_axis, walls.y_axis, walls.normal
-    flat = o[:, None, :] + walls.uv[..., :1] * x[:, None, :] + walls.uv[..., 1:] * y[:, None, :]
-    uv = walls.uv
-    area2 = np.sum(uv[..., 0] * np.roll(uv[..., 1], -1, axis=1) - np.roll(uv[..., 0], -1, axis=1) * uv[..., 1], axis=1)
-    # the prism's "top" is the side from which the outline runs counter-clockwise
-    up = np.where(area2 >= 0, 0.5, -0.5) * walls.thickness
-    half = up[:, None, None] * n[:, None, :]
-    points = np.concatenate([flat - half, flat + half], axis=1)  # (E, 8, 3)
-    tri = _prism_triangles(np.array([[0, 1, 2], [0, 2, 3]]), 4)
-    return _stack("wall", [(points[e], tri) for e in range(walls.count)])
+def wall_meshes(plies: WallPlies) -> PartMeshes:
+    """The wall plies as closed hexahedra in place: outer corners, then inner corners."""
+    points = plies.points
+    tri = hexahedron_triangles(points)
+    return _stack("wall", [(points[m], tri[m]) for m in range(plies.count)])
 
 
 def joint_meshes(fab: Fabrication, *, apertures: bool = False) -> PartMeshes:
@@ -128,6 +121,6 @@ def part_meshes(fab: Fabrication, *, joint_apertures: bool = False) -> dict[str,
     p = fab.parts
     return {
         "panel": panel_meshes(p.panels),
-        "wall": wall_meshes(p.walls),
+        "wall": wall_meshes(p.plies),
         "joint": joint_meshes(fab, apertures=joint_apertures),
     }

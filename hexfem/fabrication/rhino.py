@@ -7,7 +7,8 @@ Layers and objects (one object per part, named by its label):
 
 * ``panels``: one closed mesh per panel (:func:`hexfem.fabrication.partmesh.panel_meshes`:
   the corners on the face plane, then the same corners moved by the thickness);
-* ``walls``: one closed mesh per wall, the flat cut part in place;
+* ``walls``: one closed mesh per wall ply (:mod:`hexfem.fabrication.plies`: each panel box its
+  own wall on each of its sides, two plies face to face on an interior edge), in place;
 * ``joints``: one closed mesh per joint, with its screw apertures (the STL print mesh in place);
 * ``supports``: a point at every net vertex a support holds;
 * ``node axes``: a line per vertex from v_i along ``-h d_i``, the fabrication's node axis (h the wall height),
@@ -19,18 +20,21 @@ Mesh vertices are stored in double precision. Every object carries attribute use
 =================  =====================================================================
 key                value
 =================  =====================================================================
-``id``             the part's label: ``P<face>``, ``W<edge> v<i>-v<j>``, ``J v<vertex>``,
-                   ``S v<vertex>``, ``A v<vertex>``
+``id``             the part's label: ``P<face>``, ``B<face>-S<side> W<edge> v<i>-v<j>``
+                   (wall plies), ``J v<vertex>``, ``S v<vertex>``, ``A v<vertex>``
 ``kind``           ``panel``, ``wall``, ``joint``, ``support`` or ``node_axis``
-``index``          face, edge, joint or vertex index (0-based, hexfem's order)
+``index``          face, ply, joint or vertex index (0-based, hexfem's order)
+``box``, ``side``  wall plies: the panel box (face) that owns it, its side in that face
+``edge``           wall plies: the net edge (wall plane) it lies on
 ``material``       material name (parts)
 ``thickness_m``    panel / wall / joint shell thickness (parts)
 ``e_dev_m``        panel: largest e_dev of its corners; wall: larger of its two ends
                    (``e_dev_ends_m`` "a,b" at v_i, v_j); joint, support, axis: e_dev of the vertex
 ``utilisation``    panels and walls: the largest stress / design strength on the part from
-                   the FEM check (walls when the analysis is of the panel boxes);
+                   the FEM check (walls when the analysis is of the panel boxes: a ply
+                   takes its wall plane's);
                    ``not analysed`` where no analysis covers the part (joints: always)
-``planarity_m``    panel: corner distance to its plane; wall: of its hanging quad
+``planarity_m``    panel: corner distance to its plane; wall ply: of its wall plane's hanging quad
 ``vertex``         joints, supports, node axes: the net vertex; walls: ``vertices`` "i,j"
 ``support``        supports: the support's label (e.g. ``corner-edges:clamped``)
 =================  =====================================================================
@@ -97,8 +101,9 @@ def write_rhino(
     utilisation : (F,), optional
         Largest utilisation of every panel (face order) from a FEM check.
     wall_utilisation : (E,), optional
-        Largest utilisation of every wall (edge order of ``fab.parts.walls``) from a FEM check
-        of the panel boxes (:func:`hexfem.fem.boxes.panel_boxes`); None: walls not analysed.
+        Largest utilisation of every wall plane (edge order of ``fab.parts.walls``) from a FEM
+        check of the panel boxes (:func:`hexfem.fem.boxes.panel_boxes`), given to both plies of
+        an edge; None: walls not analysed.
     joint_apertures : bool
         Joints with their screw apertures (the STL print meshes) or as closed pyramids.
 
@@ -114,7 +119,7 @@ def write_rhino(
     p = fab.parts
     mesh = fab.mesh
     utilisation = _per_part("utilisation", utilisation, p.panels.count, "panel")
-    wall_utilisation = _per_part("wall_utilisation", wall_utilisation, p.walls.count, "wall")
+    wall_utilisation = _per_part("wall_utilisation", wall_utilisation, p.walls.count, "wall plane")
     supports = dict(supports or {})
     for label, ids in supports.items():
         ids = np.asarray(ids, dtype=np.int64).ravel()
@@ -159,12 +164,16 @@ def write_rhino(
                 "utilisation": _num(utilisation[f]) if utilisation is not None else NOT_ANALYSED,
                 "planarity_m": _num(fab.face_planarity[f])}
         add_mesh(*meshes["panel"].mesh(f), attributes("panels", text))
-    for e, (a, b) in enumerate(p.walls.edges.tolist()):
-        text = {"id": labels["wall"][e], "kind": "wall", "index": str(e), "material": mats["wall"].name,
-                "thickness_m": _num(p.walls.thickness), "e_dev_m": _num(ends[e].max()),
-                "e_dev_ends_m": f"{_num(ends[e, 0])},{_num(ends[e, 1])}", "utilisation": _num(wall_utilisation[e]) if wall_utilisation is not None else NOT_ANALYSED,
+    ply = p.plies
+    for m, (e, f, s) in enumerate(zip(ply.edge.tolist(), ply.face.tolist(), ply.side.tolist())):
+        a, b = p.walls.edges[e].tolist()
+        text = {"id": labels["wall"][m], "kind": "wall", "index": str(m), "box": str(f), "side": str(s),
+                "edge": str(e), "material": mats["wall"].name,
+                "thickness_m": _num(ply.thickness), "e_dev_m": _num(ends[e].max()),
+                "e_dev_ends_m": f"{_num(ends[e, 0])},{_num(ends[e, 1])}",
+                "utilisation": _num(wall_utilisation[e]) if wall_utilisation is not None else NOT_ANALYSED,
                 "planarity_m": _num(p.walls.planarity[e]), "vertices": f"{a},{b}"}
-        add_mesh(*meshes["wall"].mesh(e), attributes("walls", text))
+        add_mesh(*meshes["wall"].mesh(m), attributes("walls", text))
     for j, v in enumerate(p.joints.vertex.tolist()):
         text = {"id": labels["joint"][j], "kind": "joint", "index": str(j), "material": mats["joint"].name,
                 "thickness_m": _num(p.joints.thickness), "e_dev_m": _num(e_dev[v]), "utilisation": NOT_ANALYSED,
@@ -191,7 +200,7 @@ def write_rhino(
             raise RuntimeError(f"rhino3dm could not write {path}")
     return {
         "path": path,
-        "objects": {"panels": p.panels.count, "walls": p.walls.count, "joints": p.joints.count,
+        "objects": {"panels": p.panels.count, "walls": p.plies.count, "joints": p.joints.count,
                     "supports": n_support, "node axes": int(used.size)},
         "size_bytes": path.stat().st_size,
     }

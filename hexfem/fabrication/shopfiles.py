@@ -3,18 +3,23 @@
 All shop files are in millimetres (DXF ``$INSUNITS`` = 4, STL by convention, STEP as its
 header says); the JSON/CSV bill is in SI units.
 
-* ``panels.dxf`` / ``walls.dxf``: every panel / wall outline (layer ``CUT``) in its own plane,
-  its holes as circles (layer ``HOLES``) and its id as text (layer ``LABELS``: ``P<face>``,
-  ``W<edge> v<i>-v<j>``), laid out in rows of at most ``sheet_width``.
+* ``panels.dxf`` / ``walls.dxf``: every panel / wall ply outline (layer ``CUT``) in its own
+  plane, its holes as circles (layer ``HOLES``) and its id as text (layer ``LABELS``:
+  ``P<face>``, ``B<face>-S<side> W<edge> v<i>-v<j>``: the box, its side, the wall plane), laid
+  out in rows of at most ``sheet_width``. A ply's cut outline is its outer face (the one that
+  lies on the wall plane, against the neighbouring box's ply); its inner face, smaller by the
+  bevelled top and the mitred ends (:mod:`hexfem.fabrication.plies`), is drawn in the same
+  frame on layer ``BEVEL``. Every wall plane has one ply per box: two on an interior edge.
 * ``joints/joint_v<vertex>.stl``: one binary STL per joint with its screw apertures
   (24-gons joined by bores, triangulated here in numpy/scipy), its apex at the origin.
-* ``walls.obj``: one quad per wall (face e = wall of edge e), the cut part's outline on its
-  mid-plane (the wall's best-fit plane) in the structure's 3D position, in metres like the net;
-  corners v_i, v_j, bottom at v_j, bottom at v_i, four vertices per wall (not shared).
-* ``assembly.step``: panels (extruded outlines), walls (the flat cut parts, extruded about
-  their best-fit planes) and joints, in place; volumes in the order joints (joint order), panels (face
-  order), walls (edge order); holes and apertures only with ``step_holes`` (the DXF sheets
-  and STL files always have them).
+* ``walls.obj``: one quad per wall plane (face e = edge e), the cut outline on the wall's
+  best-fit plane (where the two plies of an interior edge touch; a boundary ply's outer face)
+  in the structure's 3D position, in metres like the net; corners v_i, v_j, bottom at v_j,
+  bottom at v_i, four vertices per wall (not shared).
+* ``assembly.step``: panels (extruded outlines), wall plies (hexahedra, one per box edge) and
+  joints, in place; volumes in the order joints (joint order), panels (face order), plies
+  (half-edge order: ``WallPlies``); holes and apertures only with ``step_holes`` (the DXF
+  sheets and STL files always have them).
 * ``assembly.3dm``: the Rhino model in metres (:mod:`hexfem.fabrication.rhino`): panels, walls
   and joints as meshes on their layers with user text, the support points and the node axes.
 * ``bom.json`` / ``bom.csv`` and ``parts.csv`` (one row per part).
@@ -35,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .plies import ply_labels
 from .stage import Fabrication, Holes, bill_of_materials
 from ..files import to_jsonable
 from .rhino import write_rhino
@@ -58,11 +64,11 @@ __all__ = [
 
 
 def part_labels(fab: Fabrication) -> dict[str, list[str]]:
-    """Labels of every part by kind: ``P<face>``, ``W<edge> v<i>-v<j>``, ``J v<vertex>``."""
+    """Labels of every part by kind: ``P<face>``, ``B<face>-S<side> W<edge> v<i>-v<j>`` (wall plies), ``J v<vertex>``."""
     p = fab.parts
     return {
         "panel": [f"P{f}" for f in range(p.panels.count)],
-        "wall": [f"W{e} v{a}-v{b}" for e, (a, b) in enumerate(p.walls.edges.tolist())],
+        "wall": ply_labels(p.plies, p.walls.edges),
         "joint": [f"J v{v}" for v in p.joints.vertex.tolist()],
     }
 
@@ -81,13 +87,14 @@ def _layout(sizes: np.ndarray, *, sheet_width: float, gap: float) -> np.ndarray:
     return out
 
 
-def _write_dxf(path: Path, outlines: list[np.ndarray], holes: Holes, labels: list[str], *, sheet_width, gap, text_height):
+def _write_dxf(path: Path, outlines: list[np.ndarray], holes: Holes, labels: list[str], *, sheet_width, gap, text_height,
+               bevels: list[np.ndarray] | None = None):
     import ezdxf
 
     doc = ezdxf.new("R2010", setup=True)
     doc.header["$INSUNITS"] = 4  # millimetres
     doc.header["$MEASUREMENT"] = 1
-    for name, color in (("CUT", 7), ("HOLES", 1), ("LABELS", 3)):
+    for name, color in (("CUT", 7), ("HOLES", 1), ("LABELS", 3)) + ((("BEVEL", 5),) if bevels is not None else ()):
         doc.layers.add(name, color=color)
     msp = doc.modelspace()
     lo = np.array([o.min(axis=0) for o in outlines])
@@ -97,6 +104,8 @@ def _write_dxf(path: Path, outlines: list[np.ndarray], holes: Holes, labels: lis
     for i, (outline, label) in enumerate(zip(outlines, labels)):
         pts = outline * MM + offs[i]
         msp.add_lwpolyline(pts.tolist(), close=True, dxfattribs={"layer": "CUT"})
+        if bevels is not None:
+            msp.add_lwpolyline((bevels[i] * MM + offs[i]).tolist(), close=True, dxfattribs={"layer": "BEVEL"})
         for h in groups[i]:
             c = holes.uv[h] * MM + offs[i]
             msp.add_circle(c.tolist(), radius=0.5 * holes.diameter[h] * MM, dxfattribs={"layer": "HOLES"})
@@ -110,7 +119,7 @@ def _write_dxf(path: Path, outlines: list[np.ndarray], holes: Holes, labels: lis
 def write_dxf_sheets(
     fab: Fabrication, directory: str | Path, *, sheet_width: float = 2.44, gap: float = 0.02, text_height: float = 0.015
 ) -> list[Path]:
-    """Write ``panels.dxf`` and ``walls.dxf`` (millimetres) into ``directory``.
+    """Write ``panels.dxf`` and ``walls.dxf`` (one outline per wall ply; millimetres) into ``directory``.
 
     Parameters
     ----------
@@ -123,30 +132,29 @@ def write_dxf_sheets(
     """
     directory = Path(directory)
     p = fab.parts
-    pan, wal = p.panels, p.walls
+    pan, ply = p.panels, p.plies
     panel_outlines = [pan.outline(f) for f in range(pan.count)]
-    wall_outlines = list(wal.uv)
     labels = part_labels(fab)
-    th = min(text_height, 0.3 * wal.height)
+    th = min(text_height, 0.3 * ply.height)
     out = []
-    for name, outlines, holes, labels in (
-        ("panels.dxf", panel_outlines, pan.holes, labels["panel"]),
-        ("walls.dxf", wall_outlines, wal.holes, labels["wall"]),
+    for name, outlines, holes, labels, bevels in (
+        ("panels.dxf", panel_outlines, pan.holes, labels["panel"], None),
+        ("walls.dxf", list(ply.uv), ply.holes, labels["wall"], list(ply.inner_uv)),
     ):
         path = directory / name
-        _write_dxf(path, outlines, holes, labels, sheet_width=sheet_width, gap=gap, text_height=th)
+        _write_dxf(path, outlines, holes, labels, sheet_width=sheet_width, gap=gap, text_height=th, bevels=bevels)
         out.append(path)
     return out
 
 
 # ============================================================================ walls.obj
 def write_walls_obj(fab: Fabrication, path: str | Path) -> Path:
-    """Write the walls' mid-planes as an OBJ of quads (metres, in place; see the module doc)."""
+    """Write the wall planes as an OBJ of quads (metres, in place; see the module doc)."""
     path = Path(path)
     wal = fab.parts.walls
     pts = wal.mid_corners.reshape(-1, 3)
     faces = np.arange(pts.shape[0]).reshape(-1, 4) + 1
-    lines = [f"# hexfem walls: {wal.count} walls (face e = wall of edge e), mid-planes, metres; "
+    lines = [f"# hexfem walls: {wal.count} wall planes (face e = edge e; the plies of the boxes touch on them), metres; "
              f"axes {fab.axes.method}, height {wal.height:g} m, thickness {wal.thickness:g} m"]
     lines += [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in pts]
     lines += [f"f {a} {b} {c} {d}" for a, b, c, d in faces]
@@ -163,7 +171,7 @@ def _part_rows(fab: Fabrication) -> list[dict]:
     p = fab.parts
     rows = []
     names = part_labels(fab)
-    for kind, part in (("panel", p.panels), ("wall", p.walls), ("joint", p.joints)):
+    for kind, part in (("panel", p.panels), ("wall", p.plies), ("joint", p.joints)):
         mat, labels = p.materials[kind], names[kind]
         nh = np.bincount(part.holes.part, minlength=part.count)
         area = part.area if kind != "joint" else np.zeros(part.count)

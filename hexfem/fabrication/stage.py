@@ -13,12 +13,16 @@ Conventions (metres, radians; see :func:`fabricate`):
 * Node axes d_i (:mod:`hexfem.fabrication.axes`): ``axes="offset"`` (default) the exact axes of
   a torsion-free structure (walls planar and meeting on the axes), ``"average"`` the paper's
   ``n_avg(a,b,c)``.
-* Wall of edge ij: the quad ``v_i, v_j, v_j - h d_j, v_i - h d_i`` (``wall_normal="vertex"``:
+* Wall plane of edge ij: the quad ``v_i, v_j, v_j - h d_j, v_i - h d_i`` (``wall_normal="vertex"``:
   walls meet on the axes; planar with the offset axes, twisted with the averaged ones) or with
   ``n_avg(a,b)`` at both ends (``"edge"``: planar walls that miss the axes). Non-planarity: the
   largest corner distance to the wall's least-squares plane; the cut part is the quad projected
   onto that plane. Axis gap: the largest distance of a cut part's corners at v_i from v_i's axis
   (:func:`hexfem.fabrication.panels.axis_gap`), checked against ``edev_limit``.
+* Walls as built (:mod:`hexfem.fabrication.plies`): every panel box its own wall ply on each of
+  its sides, on its side of the wall plane (two plies bolted face to face on an interior edge,
+  one on the boundary), its outer face the plane's cut outline, its top bevelled into the
+  panel's underside (the panel sits on its plies), its ends mitred at the box's corners.
 * Joints (:mod:`hexfem.fabrication.joints`): a hollow pyramid at every vertex along its axis, with
   screw apertures next to the walls; holes (:mod:`hexfem.fabrication.holes`): bolts along the panel
   and wall edges, pilot holes where the joint screws meet the walls.
@@ -46,6 +50,7 @@ from ..materials import Material, as_material
 from .axes import AXES, NodeAxes, node_axes
 from .normals import AVERAGING, averaged_normals, deviation_error
 from .panels import WALL_NORMALS, Panels, Walls, axis_gap, build_panels, build_walls
+from .plies import WallPlies, build_plies, ply_holes
 from ..net.polymesh import PolyMesh
 from ..validation import caller_stacklevel, check_slenderness, check_span, choice, extent, positive_length
 
@@ -57,6 +62,7 @@ __all__ = [
     "Holes",
     "Panels",
     "Walls",
+    "WallPlies",
     "Joints",
     "Parts",
     "Fabrication",
@@ -72,10 +78,15 @@ log = logging.getLogger("hexfem")
 
 @dataclass(frozen=True, eq=False)
 class Parts:
-    """Panels, walls and joints with their materials."""
+    """Panels, walls and joints with their materials.
+
+    ``walls`` are the wall planes (one per net edge: the FEM's walls, the bolt lines) and
+    ``plies`` the wall parts built and billed (one per box edge).
+    """
 
     panels: Panels
     walls: Walls
+    plies: WallPlies
     joints: Joints
     materials: Mapping[str, Material]
 
@@ -182,10 +193,11 @@ class Fabrication:
                 "edges": self.mesh.n_edges,
                 "faces": self.mesh.n_faces,
                 "panels": p.panels.count,
-                "walls": p.walls.count,
+                "walls": p.plies.count,
+                "wall_planes": p.walls.count,
                 "joints": p.joints.count,
                 "panel_holes": p.panels.holes.count,
-                "wall_holes": p.walls.holes.count,
+                "wall_holes": p.plies.holes.count,
                 "joint_apertures": p.joints.holes.count,
                 "holes_dropped": dict(self.dropped_holes),
             },
@@ -200,13 +212,15 @@ class Fabrication:
 def bill_of_materials(fab: Fabrication) -> dict:
     """Counts, areas, volumes and masses per part kind and per material.
 
-    Masses are volume (net of holes) times the material's density.
+    Masses are volume (net of holes) times the material's density; the walls are the plies
+    (one per box edge). Hardware: ``bolts`` through the panels, ``wall_bolts`` through the
+    plies of interior edges (one bolt through both plies of each hole pair).
     """
     p = fab.parts
     rows = []
     for kind, part, mat_key in (
         ("panel", p.panels, "panel"),
-        ("wall", p.walls, "wall"),
+        ("wall", p.plies, "wall"),
         ("joint", p.joints, "joint"),
     ):
         mat = p.materials[mat_key]
@@ -237,6 +251,8 @@ def bill_of_materials(fab: Fabrication) -> dict:
         m["mass_kg"] += r["mass_kg"]
     hw = {
         "bolts": int((p.panels.holes.kind == "bolt").sum()),
+        "wall_bolts": int(((p.walls.holes.kind == "bolt")
+                           & (fab.mesh.edge_face_count[p.walls.holes.part] == 2)).sum()),
         "screws": int((p.joints.holes.kind == "screw").sum()),
         "bolt_diameter_m": fab.options.get("hole_diameter"),
         "screw_diameter_m": fab.options.get("screw_diameter"),
@@ -427,9 +443,11 @@ def fabricate(
     pilots, clash = drop_clashing(pilots, bolts)
     drop_pilot += clash
     wall_holes = Holes.concat([bolts, pilots])
-    wall_hole_vol = np.bincount(wall_holes.part, weights=wall_holes.removed_volume, minlength=mesh.n_edges)
-    wall_volume = walls["area"] * wall_thickness - wall_hole_vol
-    walls_obj = Walls(**walls, volume=wall_volume, holes=wall_holes)
+    walls_obj = Walls(**walls, holes=wall_holes)
+    plies = build_plies(mesh, walls, nf, thickness=wall_thickness)
+    p_holes = ply_holes(plies, wall_holes)
+    p_hole_vol = np.bincount(p_holes.part, weights=p_holes.removed_volume, minlength=len(plies["edge"]))
+    plies_obj = WallPlies(**plies, volume=plies["solid_volume"] - p_hole_vol, holes=p_holes)
     dropped = {"panel_bolts": drop_panel, "joint_screws": drop_joint, "wall_pilots": drop_pilot}
     if any(dropped.values()):
         warnings.warn(
@@ -439,7 +457,7 @@ def fabricate(
             GeometryWarning,
             stacklevel=caller_stacklevel(),
         )
-    parts = Parts(panels=panels, walls=walls_obj, joints=joints, materials=materials)
+    parts = Parts(panels=panels, walls=walls_obj, plies=plies_obj, joints=joints, materials=materials)
     options = {
         "panel_thickness": panel_thickness,
         "wall_height": wall_height,
@@ -484,9 +502,9 @@ def fabricate(
         timings=dict(timings),
     )
     log.info(
-        "fabricate: %d panels, %d walls, %d joints on %s axes; axis gap max %.3g mm (limit %.3g mm: %s); "
-        "wall planarity max %.3g mm; the paper's e_dev max %.3g mm",
-        panels.count, walls_obj.count, joints.count, axes, gap_max * 1e3, edev_limit * 1e3,
+        "fabricate: %d panels, %d wall plies on %d edges, %d joints on %s axes; axis gap max %.3g mm "
+        "(limit %.3g mm: %s); wall planarity max %.3g mm; the paper's e_dev max %.3g mm",
+        panels.count, plies_obj.count, walls_obj.count, joints.count, axes, gap_max * 1e3, edev_limit * 1e3,
         "pass" if fab.axis_pass else "FAIL", float(walls_obj.planarity.max()) * 1e3, e_dev_max * 1e3,
     )
     return fab

@@ -47,23 +47,49 @@ def _occ_panels(occ, fab: Fabrication, holes: bool) -> list[int]:
     return out
 
 
+#: The six faces of a ply hexahedron (outer corners 0..3, inner 4..7): outer, inner, top,
+#: end at v_j, bottom, end at v_i.
+_PLY_FACES = ((0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7))
+
+
 def _occ_walls(occ, fab: Fabrication, holes: bool) -> list[int]:
-    """Walls as the flat cut parts: the outline in the wall's best-fit plane, extruded +-t/2."""
-    wal = fab.parts.walls
-    h = wal.holes
-    groups = h.grouped(wal.count)
+    """Wall plies as B-rep hexahedra built face by face (no booleans).
+
+    With ``holes``, every hole is a circular loop on the outer face (on the wall plane) and on
+    the inner face, joined by a ruled bore square to them (pilot holes too, whose screws run
+    obliquely: the DXF sheets give their centres on the outer face).
+    """
+    ply = fab.parts.plies
+    h = ply.holes
+    groups = h.grouped(ply.count)
+    pts_all = ply.points * MM
+    t = ply.thickness * MM
     out = []
-    for e in range(wal.count):
-        n = wal.normal[e]
-        o, x, y = wal.origin[e], wal.x_axis[e], wal.y_axis[e]
-        shift = -0.5 * wal.thickness * n
-        pts = (o + wal.uv[e][:, :1] * x + wal.uv[e][:, 1:] * y + shift) * MM
-        circles = (
-            [((o + h.uv[i, 0] * x + h.uv[i, 1] * y + shift) * MM, n, 0.5 * h.diameter[i] * MM) for i in groups[e]]
-            if holes
-            else ()
-        )
-        out.append(_extruded(occ, pts, n * wal.thickness * MM, circles))
+    for m in range(ply.count):
+        ids = [occ.addPoint(*q) for q in pts_all[m]]
+        lines: dict[tuple[int, int], int] = {}
+
+        def line(a, b):
+            if (b, a) in lines:
+                return -lines[(b, a)]
+            if (a, b) not in lines:
+                lines[(a, b)] = occ.addLine(ids[a], ids[b])
+            return lines[(a, b)]
+
+        loops = [[occ.addCurveLoop([line(f[k], f[(k + 1) % 4]) for k in range(4)])] for f in _PLY_FACES]
+        surfs = []
+        sel = groups[m] if holes else np.zeros(0, np.int64)
+        n = ply.normal[m]
+        for hh in sel:
+            c, r = h.center[hh] * MM, 0.5 * h.diameter[hh] * MM
+            co = occ.addCircle(*c, r, zAxis=list(n))
+            ci = occ.addCircle(*(c + t * n), r, zAxis=list(n))
+            loops[0].append(occ.addCurveLoop([co]))
+            loops[1].append(occ.addCurveLoop([ci]))
+            bore = occ.addThruSections([occ.addWire([co]), occ.addWire([ci])], makeSolid=False, makeRuled=True)
+            surfs += [tag for dim, tag in bore if dim == 2]
+        surfs += [occ.addPlaneSurface(lp) for lp in loops]
+        out.append(occ.addVolume([occ.addSurfaceLoop(surfs, sewing=bool(sel.size))]))
     return out
 
 
@@ -172,5 +198,5 @@ def write_step(fab: Fabrication, path: str | Path, *, holes: bool = False) -> di
             gmsh.write(str(path))
         timings["step_write_s"] = time.perf_counter() - t0
     # the file's name only: the folder may be the temporary one of an atomic output
-    log.info("STEP: %d panels, %d walls, %d joints -> %s", len(panels), len(walls), len(joints), path.name)
+    log.info("STEP: %d panels, %d wall plies, %d joints -> %s", len(panels), len(walls), len(joints), path.name)
     return {"joint_volumes_m3": volumes, "timings_s": timings}

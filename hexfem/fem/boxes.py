@@ -5,8 +5,11 @@ A :class:`~hexfem.fabrication.stage.Fabrication` becomes the structure the FEM a
 * **Panels**: every face of the net, thickness t_p, as in the panels-only model (the net is
   the panels' mid-surface).
 * **Walls**: the quad ``v_i, v_j, v_j - h a_j, v_i - h a_i`` of every edge (the fabrication's
-  ``walls.corners``, hanging along the node axes a), thickness t_w, or 2 t_w on interior
-  edges with ``wall_plies=2`` (each panel box its own wall, the two bolted face to face).
+  wall planes ``walls.corners``, hanging along the node axes a). With ``wall_plies=2`` (the
+  default: the structure as fabricated, :mod:`hexfem.fabrication.plies`) an interior wall is
+  the two boxes' plies bolted face to face, one wall of 2 t_w on the plane where they touch,
+  and a boundary wall one of t_w; with ``wall_plies=1`` every wall is one of t_w (half the
+  fabricated interior walls: its mass is not the bill's).
   A wall that is not planar (averaged vertex normals make walls twist) is split along a
   diagonal into two planar triangles (a slight fold). Walls share their top edge with the
   panels (T-junctions inside, L-junctions on the boundary) and, at every vertex whose walls
@@ -15,10 +18,11 @@ A :class:`~hexfem.fabrication.stage.Fabrication` becomes the structure the FEM a
 * **Joints**: rigid (the walls at a vertex share the nodes of its axis); their mass is a line
   mass along the axis (``Structure.line_mass_kg``), part of the self-weight.
 
-The masses are those of the bill of materials: the bolt and screw holes (not meshed) are
-smeared over their parts by a density factor net / gross volume per part kind, so that the
-analysed self-weight equals the bill's total mass (with ``wall_plies=2``: plus the second
-wall on every interior edge, which the bill does not count).
+The masses are those of the bill of materials: the bolt and screw holes (not meshed) and the
+plies' bevelled tops and mitred ends are smeared over their parts by a density factor net
+volume / modelled volume per part kind, so that with ``wall_plies=2`` the analysed self-weight
+equals the bill's total mass (with ``wall_plies=1`` the walls weigh one ply per edge: the
+bill's walls less the second ply of every interior edge).
 """
 
 from __future__ import annotations
@@ -37,8 +41,8 @@ __all__ = ["WALL_PLIES", "PanelBoxes", "panel_boxes", "fabrication_walls", "wall
 
 log = logging.getLogger("hexfem")
 
-#: Allowed plies of an interior wall: 1 (one wall per edge, as the bill of materials counts
-#: it) or 2 (each panel box its own wall, the two bolted face to face act as one of 2 t_w).
+#: Allowed plies of an interior wall: 2 (as fabricated: each panel box its own wall, the two
+#: bolted face to face act as one of 2 t_w) or 1 (one wall of t_w per edge; not the bill).
 WALL_PLIES = (1, 2)
 #: A wall whose corners lie further than this share of its diagonal from its plane is split.
 PLANAR_WALL = 1e-9
@@ -69,7 +73,7 @@ class PanelBoxes:
         kg: 'panels', 'walls', 'joints', 'analysed' (their sum: the structure's mass) and
         'bill' (the fabrication's total), 'bill_panels', 'bill_walls', 'bill_joints'.
     diagnostics : dict
-        'wall_plies', 'walls_split' (twisted walls meshed as two triangles),
+        'wall_plies', 'wall_parts' (the fabricated plies), 'walls_split' (twisted walls meshed as two triangles),
         'wall_planarity_max_m', 'axes_shared' / 'axes_open' (vertices whose walls do / do not
         meet on one axis), 'density_factor' per kind (net / gross volume: holes smeared),
         'joint_mass' ('bill' or the kg per joint given), 'modelled' and 'not_modelled'
@@ -100,9 +104,17 @@ class PanelBoxes:
 
 
 def fabrication_walls(fab):
-    """The fabrication's walls (``Fabrication.walls`` where it has them, else ``parts.walls``)."""
+    """The fabrication's wall planes (``Fabrication.walls`` where it has them, else ``parts.walls``)."""
     walls = getattr(fab, "walls", None)
     return walls if walls is not None else fab.parts.walls
+
+
+def _ply_volume_per_edge(fab, n_edges: int) -> tuple[np.ndarray, np.ndarray]:
+    """(E,) the fabricated plies' volume (net of holes) and their count on every edge."""
+    plies = fab.parts.plies
+    edge = np.asarray(plies.edge, dtype=np.int64)
+    return (np.bincount(edge, weights=np.asarray(plies.volume, float), minlength=n_edges),
+            np.bincount(edge, minlength=n_edges))
 
 
 def _twisted(walls) -> np.ndarray:
@@ -122,7 +134,7 @@ def wall_face_edges(walls) -> np.ndarray:
     return np.repeat(np.arange(len(walls.edges)), np.where(_twisted(walls), 2, 1))
 
 
-def panel_boxes(fab, *, wall_plies: int = 1, joint_mass: float | None = None) -> PanelBoxes:
+def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None) -> PanelBoxes:
     """The structure as built from a fabrication: panels, walls and joints (module docstring).
 
     Parameters
@@ -130,10 +142,11 @@ def panel_boxes(fab, *, wall_plies: int = 1, joint_mass: float | None = None) ->
     fab : hexfem.fabrication.Fabrication
         Its net (``fab.mesh``), panels, walls (``corners``, ``edges``, thickness, volume) and
         joints; materials from ``fab.parts.materials``.
-    wall_plies : {1, 2}
-        Plies of an interior wall (boundary walls have one): 1, one wall per edge as the bill
-        of materials counts it; 2, each box its own wall (2 t_w), a second wall per interior
-        edge the bill does not have.
+    wall_plies : {2, 1}
+        Plies of an interior wall (boundary walls have one): 2 (default), as fabricated: each
+        box its own wall, the two bolted face to face modelled as one of 2 t_w (analysed mass
+        = bill); 1, one wall of t_w per edge (the walls' mass one ply per edge: less than the
+        bill's).
     joint_mass : float, optional
         Mass in kg lumped on every joint's axis (0: joints weightless); default the bill's
         (printed volume x density of each joint).
@@ -143,8 +156,9 @@ def panel_boxes(fab, *, wall_plies: int = 1, joint_mass: float | None = None) ->
     PanelBoxes
     """
     if isinstance(wall_plies, bool) or wall_plies not in WALL_PLIES:
-        raise InputError(f"wall_plies={wall_plies!r} is not allowed; use 1 (one wall per edge, as the bill "
-                         "counts it) or 2 (each panel box its own wall: 2 x wall thickness inside)")
+        raise InputError(f"wall_plies={wall_plies!r} is not allowed; use 2 (as fabricated: each panel box its "
+                         "own wall, 2 x wall thickness inside) or 1 (one wall of the wall thickness per edge; "
+                         "not the bill of materials)")
     if joint_mass is not None:
         try:
             joint_mass = float(joint_mass)
@@ -210,7 +224,9 @@ def panel_boxes(fab, *, wall_plies: int = 1, joint_mass: float | None = None) ->
     gross_p = float(areas[:nf].sum() * t_p)
     gross_w = float((areas[nf:] * thickness[nf:]).sum())
     net_p = float(np.sum(parts.panels.volume))
-    net_w = float(np.sum(plies * np.asarray(walls.volume, float)))
+    ply_vol, ply_count = _ply_volume_per_edge(fab, ne)
+    e_idx = np.asarray(_edge_index(net, edges))
+    net_w = float(np.sum(plies * ply_vol[e_idx] / np.maximum(ply_count[e_idx], 1)))
     factor = {"panel": net_p / gross_p, "wall": net_w / gross_w if gross_w > 0 else 1.0}
     panel_mat = _net_of_holes(mats["panel"], factor["panel"], "panels")
     wall_mat = _net_of_holes(mats["wall"], factor["wall"], "walls")
@@ -251,24 +267,27 @@ def panel_boxes(fab, *, wall_plies: int = 1, joint_mass: float | None = None) ->
     modelled = (
         f"The analysis models the panel boxes as built: {nf} panels ({_mm(t_p)} mm) and "
         f"{ne} walls ({_mm(walls.height)} mm high along the node axes, "
-        + (f"{_mm(t_w)} mm, one per edge as the bill of materials counts them" if wall_plies == 1 else
-           f"{_mm(2 * t_w)} mm inside where two boxes' walls are bolted face to face, {_mm(t_w)} mm "
-           "on the boundary")
+        + (f"{_mm(t_w)} mm, one ply per edge: half the fabricated interior walls" if wall_plies == 1 else
+           f"{_mm(2 * t_w)} mm inside where two boxes' plies are bolted face to face, {_mm(t_w)} mm "
+           "on the boundary, as fabricated")
         + "), meshed as one conforming folded plate: panels and walls share the nodes of every edge, "
         "the walls at a vertex those of its axis (the joints act as rigid). The joints' mass "
         f"({masses['joints']:.3g} kg) is spread along their axes; the holes' volume is smeared "
         f"over the parts, so the analysed mass is {masses['analysed']:.4g} kg "
-        + ("(the bill of materials)." if wall_plies == 1 else
-           f"(the bill's {masses['bill']:.4g} kg plus the second wall of every interior edge).")
+        + ("(the bill of materials)." if wall_plies == 2 else
+           f"(the bill's {masses['bill']:.4g} kg less the second ply of every interior edge).")
     )
     not_modelled = (
         "Not modelled: the bolts and screws (panels, walls and joints act as glued along their "
         "edges), the joints' own stiffness and stresses, the holes' stress concentrations (see the "
         "joint sub-model), the panels' offset from the net by half their thickness (the section is "
-        "modelled t_p / 2 shallower than built) and any gap between walls that do not meet on one axis."
+        "modelled t_p / 2 shallower than built), the plies' bevelled tops and mitred ends (their mass "
+        "is kept), a boundary ply's offset of t_w / 2 from its wall plane and any gap between walls "
+        "that do not meet on one axis."
     )
     diagnostics = {
         "wall_plies": int(wall_plies),
+        "wall_parts": int(len(fab.parts.plies.edge)),
         "walls_split": int(twisted.sum()),
         "wall_planarity_max_m": float(planarity.max()) if planarity.size else 0.0,
         "axes_shared": int(shared.sum()),

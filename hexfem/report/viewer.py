@@ -290,8 +290,9 @@ class _Build:
             values["panel_planarity"]["panel"] = np.asarray(fab.face_planarity)[meshes["panel"].part_of_point] * 1e3
         if "wall" in idx:
             ends = np.nan_to_num(np.asarray(fab.e_dev_edge, float)) * 1e3  # (E, 2): at v_i, v_j
-            values["e_dev"]["wall"] = np.tile(ends[:, [0, 1, 1, 0]], 2).ravel()  # corners v_i, v_j, v_j', v_i'
-            values["wall_planarity"]["wall"] = np.asarray(p.walls.planarity)[meshes["wall"].part_of_point] * 1e3
+            plane = np.asarray(p.plies.edge)  # the wall plane of every ply
+            values["e_dev"]["wall"] = np.tile(ends[plane][:, [0, 1, 1, 0]], 2).ravel()  # corners v_i, v_j, v_j', v_i'
+            values["wall_planarity"]["wall"] = np.asarray(p.walls.planarity)[plane[meshes["wall"].part_of_point]] * 1e3
         if "joint" in idx:
             values["e_dev"]["joint"] = ev[p.joints.vertex][meshes["joint"].part_of_point]
         wall_pl = float(np.max(p.walls.planarity)) * 1e3 if p.walls.count else 0.0

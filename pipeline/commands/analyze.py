@@ -82,8 +82,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wall-thickness", type=positive_float, metavar="T",
                    help="with --walls: wall thickness in m (default the panel thickness)")
     p.add_argument("--wall-plies", type=int, choices=(1, 2), default=None, metavar="N",
-                   help="with --walls: 1 (default) one wall per edge, as the bill of materials counts "
-                   "it; 2 each panel box its own wall, interior walls of twice the thickness")
+                   help="with --walls: 2 (default) as fabricated, each panel box its own wall, the two "
+                   "plies of an interior edge one wall of twice the thickness (analysed mass = bill of "
+                   "materials); 1 one wall of the wall thickness per edge (not the bill)")
     p.add_argument("--joint-mass", type=nonnegative_float, metavar="KG",
                    help="with --walls: mass in kg lumped on every joint's axis (default the bill's "
                    "printed joints, petg)")
@@ -210,7 +211,7 @@ def _panel_boxes(mesh, args, material):
     fab = fabricate(mesh, panel_thickness=args.thickness, wall_height=args.walls,
                     wall_thickness=args.wall_thickness or args.thickness,
                     panel_material=material, wall_material=material)
-    return fab, panel_boxes(fab, wall_plies=args.wall_plies or 1, joint_mass=args.joint_mass)
+    return fab, panel_boxes(fab, wall_plies=args.wall_plies or 2, joint_mass=args.joint_mass)
 
 
 def _joint_check(fab, boxes, result, loads) -> dict:

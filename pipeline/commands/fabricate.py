@@ -31,7 +31,8 @@ _DIMENSIONS = (
     ("--panel-thickness", positive_float, 0.012, "M", "panel thickness in m (default {default:g})"),
     ("--wall-height", positive_float, 0.10, "M",
      "wall height h in m; also the length used by e_dev (default {default:g})"),
-    ("--wall-thickness", positive_float, 0.012, "M", "wall thickness in m (default {default:g})"),
+    ("--wall-thickness", positive_float, 0.012, "M",
+     "thickness of a wall ply in m (every box its own ply on each side; default {default:g})"),
     ("--joint-thickness", positive_float, 0.005, "M",
      "shell thickness of the printed joints in m (default {default:g})"),
     ("--joint-proportion", positive_float, 0.2, "F",
@@ -61,9 +62,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "fabricate",
         help="panels, walls, joints, holes, axis-gap and e_dev checks and shop files (DXF, STL, "
         "STEP, 3DM, BOM)",
-        description="Fabrication geometry of a planar net: panels with thickness, a wall along "
-        "every edge hanging along the node axes (exact offset-mesh axes: planar walls meeting "
-        "on them; or the paper's averaged normals), hollow pyramid joints along the axes with "
+        description="Fabrication geometry of a planar net: panel boxes, each a panel with "
+        "thickness and its own wall ply on every side, the plies of neighbouring boxes bolted "
+        "face to face on the wall plane of their edge, hanging along the node axes (exact "
+        "offset-mesh axes: planar walls meeting on them; or the paper's averaged normals), hollow pyramid joints along the axes with "
         "screw apertures, bolt holes; the axis gap and the paper's deviation error e_dev per "
         "vertex. Writes DIR/fabrication.json, panels.dxf, walls.dxf, walls.obj, joints/*.stl, "
         "assembly.step, bom.json, bom.csv and parts.csv (shop files in mm), walls.obj and "
@@ -166,9 +168,10 @@ def run(args: argparse.Namespace) -> int:
         summary["versions"] = versions()
         (tmp / "fabrication.json").write_text(json_text(summary, indent=1))
     log.info(
-        "fabricate: %d panels, %d walls, %d joints, %.1f kg on %s axes; axis gap max %.2g mm (limit %.2f mm): "
-        "%s; wall non-planarity max %.2g mm; the paper's e_dev max %.2f mm; written to %s",
-        fab.parts.panels.count, fab.parts.walls.count, fab.parts.joints.count, summary["total_mass_kg"],
+        "fabricate: %d panels, %d wall plies on %d edges, %d joints, %.1f kg on %s axes; axis gap max %.2g mm "
+        "(limit %.2f mm): %s; wall non-planarity max %.2g mm; the paper's e_dev max %.2f mm; written to %s",
+        fab.parts.panels.count, fab.parts.plies.count, fab.parts.walls.count, fab.parts.joints.count,
+        summary["total_mass_kg"],
         fab.axes.method, fab.axis_gap_max * 1e3, fab.edev_limit * 1e3, "pass" if fab.axis_pass else "FAIL",
         summary["wall_planarity_max_m"] * 1e3, fab.e_dev_max * 1e3, out,
     )

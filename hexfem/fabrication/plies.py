@@ -1,0 +1,254 @@
+"""Wall plies: the walls as built, one per box edge (two bolted face to face on every interior edge).
+
+Every panel box (face f) has its own wall on each of its sides: the **ply** of half-edge m
+(face f, corner k -> k + 1, net edge e). The wall *plane* of edge e
+(:class:`hexfem.fabrication.panels.Walls`: the quad ``v_i, v_j, v_j - h a_j, v_i - h a_i`` on the
+node axes, projected to its best-fit plane) is where the two plies of an interior edge touch;
+each ply lies on its own box's side of it:
+
+* **outer face**: the wall plane's cut outline itself (trimmed at the node axes, as the
+  single wall was); both plies of an edge share it, so they touch on the plane without
+  overlapping, and their bolt holes (centred on it, drilled along its normal) are coaxial;
+* **inner face**: the outer face moved by the ply thickness t_w into the box;
+* **top**: bevelled into the plane of its own panel's underside (the face plane), so the
+  panel sits on the tops of its plies, touching them, without overlap;
+* **ends**: mitred on the bisector plane of the box's corner (the two wall planes of the
+  face's sides at that vertex, which meet on its node axis), so the plies of one box meet on
+  that plane without overlap; the outer edge of each end stays on the axis;
+* **bottom**: square to the wall plane.
+
+Each of the six faces is planar by construction: the ply is a hexahedron (a prismatoid between
+its outer and inner faces, whose planes are parallel). Holes (``WallPlies.holes``): every bolt of
+the wall plane goes through each ply of its edge (the same centre on the outer face, the same
+axis); every pilot hole for a joint screw belongs to the ply on the side the screw comes from
+(a boundary edge's only ply takes the screws from outside), centred where the screw axis meets
+the outer face.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..net.geometry import frame_uv, shoelace, unit
+from ..net.polymesh import PolyMesh
+from .holes import Holes
+
+__all__ = ["WallPlies", "build_plies", "ply_holes", "hexahedron_triangles", "ply_labels"]
+
+#: Closed triangle mesh of a ply's 8 points (outer corners 0..3, inner corners 4..7, both in the
+#: wall's corner order v_i, v_j, bottom at v_j, bottom at v_i), oriented for an outer outline
+#: that runs counter-clockwise seen from the inner side; :func:`hexahedron_triangles` flips it.
+_HEX = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7],
+                 [0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+
+
+@dataclass(frozen=True, eq=False)
+class WallPlies:
+    """The wall parts: one ply per box edge (module docstring).
+
+    Attributes
+    ----------
+    edge : (P,) int
+        Net edge (wall plane) of every ply; ply m is half-edge m of the net.
+    face : (P,) int
+        The box (panel, face id) that owns it.
+    side : (P,) int
+        Its side in that box: the face's corner k -> k + 1.
+    sign : (P,) float
+        +1 / -1: the ply lies on the + / - side of its wall plane's normal.
+    outer, inner : (P, 4, 3)
+        Corners of the outer face (on the wall plane: ``Walls.mid_corners``) and of the inner
+        face, both in the wall's corner order ``v_i, v_j, bottom at v_j, bottom at v_i``.
+    uv, inner_uv : (P, 4, 2)
+        The outer outline (the cut outline: ``Walls.uv``) and the inner face's, in the wall's
+        frame (origin, x_axis, y_axis).
+    normal : (P, 3)
+        Unit normal of the outer face pointing into the ply (towards its box).
+    origin, x_axis, y_axis : (P, 3)
+        The wall plane's frame: point = origin + u x_axis + v y_axis (on the outer face).
+    height, thickness : float
+    area : (P,)
+        Outer outline area [m²].
+    solid_volume, volume : (P,)
+        The hexahedron's volume, and net of holes [m³].
+    holes : Holes
+        ``part`` = ply; centres on the outer face.
+    """
+
+    edge: np.ndarray
+    face: np.ndarray
+    side: np.ndarray
+    sign: np.ndarray
+    outer: np.ndarray
+    inner: np.ndarray
+    uv: np.ndarray
+    inner_uv: np.ndarray
+    normal: np.ndarray
+    origin: np.ndarray
+    x_axis: np.ndarray
+    y_axis: np.ndarray
+    height: float
+    thickness: float
+    area: np.ndarray
+    solid_volume: np.ndarray
+    volume: np.ndarray
+    holes: Holes
+
+    @property
+    def count(self) -> int:
+        """Number of plies (the wall parts)."""
+        return int(self.edge.size)
+
+    @property
+    def points(self) -> np.ndarray:
+        """(P, 8, 3) outer then inner corners."""
+        return np.concatenate([self.outer, self.inner], axis=1)
+
+
+def ply_labels(plies: WallPlies, edges: np.ndarray) -> list[str]:
+    """``B<face>-S<side> W<edge> v<i>-v<j>``: the box, its side, the wall plane and its vertices."""
+    return [f"B{f}-S{s} W{e} v{edges[e, 0]}-v{edges[e, 1]}"
+            for f, s, e in zip(plies.face.tolist(), plies.side.tolist(), plies.edge.tolist())]
+
+
+def hexahedron_triangles(points: np.ndarray) -> np.ndarray:
+    """(P, 12, 3) outward triangles (local ids 0..7) of the (P, 8, 3) ply hexahedra."""
+    tri = np.broadcast_to(_HEX, (len(points), 12, 3)).copy()
+    flip = _signed_volume(points, tri) < 0
+    tri[flip] = tri[flip][..., ::-1]
+    return tri
+
+
+def _signed_volume(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """(P,) divergence-theorem volume of closed triangle meshes (P, T, 3) on (P, 8, 3) points."""
+    a, b, c = (np.take_along_axis(points, tri[..., k, None], axis=1) for k in range(3))
+    return np.einsum("ptj,ptj->p", a, np.cross(b, c)) / 6.0
+
+
+def _halfedge_prev(mesh: PolyMesh) -> np.ndarray:
+    prev = np.empty_like(mesh.halfedge_next)
+    prev[mesh.halfedge_next] = np.arange(prev.size)
+    return prev
+
+
+def build_plies(mesh: PolyMesh, walls: dict, face_normals: np.ndarray, *, thickness: float) -> dict:
+    """The geometry of every ply, as the fields of :class:`WallPlies` but the volumes net of holes and ``holes``.
+
+    Parameters
+    ----------
+    mesh : PolyMesh
+    walls : dict
+        The wall planes' arrays (``edges``, ``mid_corners``, ``uv``, ``normal``, ``origin``,
+        ``x_axis``, ``y_axis``, ``height``) as :class:`hexfem.fabrication.Walls` names them.
+    face_normals : (F, 3)
+        Unit face normals (the panels' undersides are the face planes).
+    thickness : float
+        Ply thickness t_w [m].
+
+    Raises
+    ------
+    InputError
+        A ply whose inner face would fold over (the wall too short for its thickness and
+        mitres).
+    """
+    he = mesh.halfedges
+    e = mesh.halfedge_edge
+    f = mesh.halfedge_face
+    edges = walls["edges"]
+    n_w = walls["normal"][e]
+    corners = walls["mid_corners"][e]  # (P, 4, 3) outer face, the wall's corner order
+    # the box's side of the wall plane: the face's interior, left of its counter-clockwise edge
+    inward = np.cross(face_normals[f], mesh.vertices[he[:, 1]] - mesh.vertices[he[:, 0]])
+    sign = np.where(np.einsum("ij,ij->i", inward, n_w) >= 0, 1.0, -1.0)
+    w = sign[:, None] * n_w
+    # mitre planes: bisectors of this ply's wall and the box's other wall at each end
+    prev, nxt = _halfedge_prev(mesh), mesh.halfedge_next
+    forward = he[:, 0] == edges[e, 0]  # the half-edge runs v_i -> v_j
+    other_i = np.where(forward[:, None], w[prev], w[nxt])  # the box's other wall at v_i
+    other_j = np.where(forward[:, None], w[nxt], w[prev])
+    x_top = unit(corners[:, 1] - corners[:, 0])
+    x_bot = unit(corners[:, 2] - corners[:, 3])
+
+    def mitre(other, top, bottom):
+        line = unit(top - bottom)
+        m = w - other
+        straight = np.linalg.norm(m, axis=1) < 1e-9  # walls in one plane: a square end
+        m[straight] = x_top[straight]
+        return m - np.einsum("ij,ij->i", m, line)[:, None] * line
+
+    m_i = mitre(other_i, corners[:, 0], corners[:, 3])
+    m_j = mitre(other_j, corners[:, 1], corners[:, 2])
+    nf = face_normals[f]
+    p_top = nf - np.einsum("ij,ij->i", nf, x_top)[:, None] * x_top
+    p_bot = np.cross(x_bot, n_w)
+    inner = np.empty_like(corners)
+    for c, (p, m) in enumerate(((p_top, m_i), (p_top, m_j), (p_bot, m_j), (p_bot, m_i))):
+        # the inner corner: on the inner plane (w . d = t), the top or bottom plane and the mitre
+        d = np.cross(p, m)
+        inner[:, c] = corners[:, c] + thickness * d / np.einsum("ij,ij->i", w, d)[:, None]
+    origin, x, y = walls["origin"][e], walls["x_axis"][e], walls["y_axis"][e]
+    uv = walls["uv"][e]
+    inner_uv = frame_uv(inner, origin[:, None, :], x[:, None, :], y[:, None, :])
+    offs = np.arange(len(e) + 1) * 4
+    a_out = shoelace(uv.reshape(-1, 2), offs)
+    a_in = shoelace(inner_uv.reshape(-1, 2), offs)
+    runs = np.minimum(np.einsum("ij,ij->i", inner[:, 1] - inner[:, 0], x_top),
+                      np.einsum("ij,ij->i", inner[:, 2] - inner[:, 3], x_bot))
+    bad = (np.sign(a_in) != np.sign(a_out)) | (runs <= 0)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise InputError(
+            f"wall_thickness={thickness!r} m is too large for the wall of box {int(f[k])} on edge {int(e[k])} "
+            f"(v{int(edges[e[k], 0])}-v{int(edges[e[k], 1])}): its inner face, mitred at the box's corners, "
+            "folds over; use thinner walls")
+    points = np.concatenate([corners, inner], axis=1)
+    volume = np.abs(_signed_volume(points, hexahedron_triangles(points)))
+    side = np.arange(len(e)) - mesh.face_offsets[f]
+    return dict(
+        edge=e.copy(), face=f.copy(), side=side, sign=sign, outer=corners, inner=inner, uv=uv, inner_uv=inner_uv,
+        normal=w, origin=origin, x_axis=x, y_axis=y, height=float(walls["height"]), thickness=float(thickness),
+        area=np.abs(a_out), solid_volume=volume,
+    )
+
+
+def ply_holes(plies: dict, wall_holes: Holes) -> Holes:
+    """The plies' holes from the wall planes' (module docstring).
+
+    Parameters
+    ----------
+    plies : dict
+        :func:`build_plies`'s arrays (``edge``, ``sign``, ``normal``, ``thickness``).
+    wall_holes : Holes
+        Holes on the wall planes (``part`` = edge): bolts, and pilots whose ``axis`` is the
+        joint screw's direction.
+    """
+    edge, sign = plies["edge"], plies["sign"]
+    n_edges = int(max(edge.max(initial=-1), wall_holes.part.max(initial=-1))) + 1
+    order = np.lexsort((sign, edge))  # per edge: the - ply first
+    count = np.bincount(edge, minlength=n_edges)
+    first = np.full(n_edges, -1)
+    first[edge[order[::-1]]] = order[::-1]
+    last = np.full(n_edges, -1)
+    last[edge[order]] = order
+    bolts = np.flatnonzero(wall_holes.kind == "bolt")
+    pilots = np.flatnonzero(wall_holes.kind == "pilot")
+    # bolts: through every ply of their edge
+    b_edge = wall_holes.part[bolts]
+    reps = count[b_edge]
+    b_src = np.repeat(bolts, reps)
+    b_ply = np.where(np.arange(b_src.size) - np.repeat(np.cumsum(reps) - reps, reps) == 0,
+                     first[np.repeat(b_edge, reps)], last[np.repeat(b_edge, reps)])
+    # pilots: the ply on the side the screw comes from (the only ply of a boundary edge)
+    p_edge = wall_holes.part[pilots]
+    n_plane = plies["normal"][first[p_edge]] * sign[first[p_edge], None]  # the wall plane's normal
+    from_side = -np.sign(np.einsum("ij,ij->i", wall_holes.axis[pilots], n_plane))
+    p_ply = np.where((count[p_edge] == 2) & (from_side > 0), last[p_edge], first[p_edge])
+    src = np.concatenate([b_src, pilots])
+    ply = np.concatenate([b_ply, p_ply]).astype(np.int64)
+    axis = np.concatenate([plies["normal"][b_ply], wall_holes.axis[pilots]])
+    h = wall_holes.subset(src)
+    return Holes(part=ply, center=h.center, axis=axis, uv=h.uv, diameter=h.diameter,
+                 depth=np.full(ply.size, float(plies["thickness"])), kind=h.kind, fits=h.fits)
