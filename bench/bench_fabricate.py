@@ -7,7 +7,8 @@ shop file (DXF, joint STL, STEP without and with holes), and the accuracy reache
 
 * e_dev against an independent loop implementation of its definition (max abs difference);
 * joint STL volumes against the analytic cup volume minus the 24-gon apertures;
-* OpenCASCADE volumes of the holed STEP solids against the library's volumes net of holes.
+* OpenCASCADE volumes of the holed STEP solids (joints, wall plies) against the library's volumes
+  net of holes.
 
 Times are also given as ratios to the n = 9 run in the same process.
 
@@ -70,7 +71,8 @@ def run_one(n: int) -> dict:
     row = {
         "n": n,
         "panels": fab.parts.panels.count,
-        "walls": fab.parts.walls.count,
+        "walls": fab.parts.plies.count,
+        "wall_planes": fab.parts.walls.count,
         "joints": fab.parts.joints.count,
         "e_dev_max_m": fab.e_dev_max,
         "wall_planarity_max_m": float(fab.parts.walls.planarity.max()),
@@ -106,6 +108,7 @@ def run_one(n: int) -> dict:
         row["step_holes_s"] = time.perf_counter() - t0
         row["step_holes_mb"] = (d / "holes.step").stat().st_size / 1e6
         row["occ_joint_volume_rel_error"] = float(np.max(np.abs(out["joint_volumes_m3"] / j.volume - 1)))
+        row["occ_ply_volume_rel_error"] = float(np.max(np.abs(out["ply_volumes_m3"] / fab.parts.plies.volume - 1)))
     row["total_default_s"] = row["fabricate_s"] + row["dxf_s"] + row["bom_s"] + row["stl_s"] + row["step_s"]
     return row
 
@@ -124,7 +127,7 @@ def main() -> None:
             f"fabricate {r['fabricate_s'] * 1e3:7.1f} ms, dxf {r['dxf_s']:.2f} s, stl {r['stl_s']:.2f} s, "
             f"step {r['step_s']:.2f} s ({r['step_mb']:.1f} MB), step+holes {r['step_holes_s']:.2f} s | "
             f"e_dev err {r['e_dev_error_m']:.1e} m, STL vol err {r['stl_volume_rel_error']:.1e}, "
-            f"OCC vol err {r['occ_joint_volume_rel_error']:.1e}"
+            f"OCC vol err joints {r['occ_joint_volume_rel_error']:.1e}, plies {r['occ_ply_volume_rel_error']:.1e}"
         )
     ref = rows[0]
     for r in rows:

@@ -351,7 +351,7 @@ def mass_rows(run: Run) -> list[dict]:
                                    f"{fmt(m['joints'])} kg: the bill, the holes' volume smeared over "
                                    "their parts and the joints' mass along their axes"
                                    + ("" if abs(m["analysed"] - m["bill"]) <= 1e-9 * m["bill"] else
-                                      "; with two plies, the second wall of every interior edge too")})
+                                      "; with one ply per edge (analysis.wall_plies = 1), less the second ply of every interior edge")})
         else:
             rows.append({"item": "analysed: the panels alone", "mass_kg": s["analysed_mass_kg"],
                          "counts": "the panels as plates of their thickness (analysis.walls = false: "

@@ -409,7 +409,8 @@ def test_plies_touch_on_their_wall_plane_and_panels_sit_on_their_plies(which, sp
     for m in range(pl.count):
         f = pl.face[m]
         v0 = mesh.vertices[mesh.faces[f][0]]
-        np.testing.assert_allclose(pl.outer[m], fab.parts.walls.mid_corners[pl.edge[m]], atol=0)
+        if not pl.butt[m].any():
+            np.testing.assert_allclose(pl.outer[m], fab.parts.walls.mid_corners[pl.edge[m]], atol=1e-12)
         top = np.concatenate([pl.outer[m, :2], pl.inner[m, :2]])
         np.testing.assert_allclose((top - v0) @ nf[f], 0.0, atol=1e-12)
         assert np.all((pl.points[m] - v0) @ nf[f] <= 1e-12)
@@ -479,3 +480,46 @@ def test_too_thick_plies_for_their_mitres_are_refused(sphere):
     assert mesh.edge_lengths.min() * np.sqrt(3) / 2 < 0.5
     with pytest.raises(InputError, match=r"wall_thickness=0.5 m is too large for the wall of box \d+ on edge"):
         fabricate(mesh, wall_height=0.1, wall_thickness=0.5)
+
+
+def test_sharp_box_corners_get_butt_joints():
+    # a flat net (vertical walls): a square beside a quad with a 20 degree corner at vertex 4.
+    # Mitred, that corner would take t cot(10 deg) = 5.7 t off both plies' inner faces; below
+    # MITRE_MIN_DEG the ply leaving vertex 4 (4 -> 5) runs through to the other wall's plane
+    # and the arriving one (1 -> 4) stops on its inner face: its outer top edge ends t / sin 20
+    # short of the vertex. The 90 degree corners stay mitred: the inner face t cot 45 = t
+    # shorter at each end.
+    from hexfem.fabrication.plies import MITRE_MIN_DEG
+    from hexfem.net.polymesh import PolyMesh
+
+    a = np.radians(20.0)
+    assert np.degrees(a) < MITRE_MIN_DEG < 90
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2.5, 0, 0],
+                  [2.5 - 1.2 * np.cos(a), 1.2 * np.sin(a), 0]], float)
+    mesh = PolyMesh.from_faces(v, [[0, 1, 2, 3], [1, 4, 5, 2]])
+    t = 0.012
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        fab = fabricate(mesh, wall_height=0.1, wall_thickness=t)
+    pl = fab.parts.plies
+    ends = [tuple(fab.parts.walls.edges[e]) for e in pl.edge]
+    arriving = ends.index((1, 4))
+    through = [m for m in range(pl.count) if ends[m] == (4, 5)][0]
+    assert pl.butt[arriving, 1] and pl.butt[through, 0] and pl.butt.sum() == 2
+    np.testing.assert_allclose(pl.outer[arriving, 1], [2.5 - t / np.sin(a), 0, 0], atol=1e-12)
+    np.testing.assert_allclose(pl.outer[through, 0], v[4], atol=1e-12)
+    # the square's corners: mitred, the inner top edge t shorter at both ends
+    sq = [m for m in range(pl.count) if pl.face[m] == 0]
+    for m in sq:
+        outer = np.linalg.norm(pl.outer[m, 1] - pl.outer[m, 0])
+        inner = np.linalg.norm(pl.inner[m, 1] - pl.inner[m, 0])
+        assert inner == pytest.approx(outer - 2 * t, abs=1e-12)
+    # no two parts overlap (plies with plies, panels with plies)
+    solids = [pl.points[m] for m in range(pl.count)]
+    pan = fab.parts.panels
+    solids += [np.concatenate([pan.bottom[pan.offsets[f]:pan.offsets[f + 1]],
+                               pan.top[pan.offsets[f]:pan.offsets[f + 1]]]) for f in range(pan.count)]
+    for i in range(len(solids)):
+        for j in range(i + 1, min(len(solids), pl.count + pan.count)):
+            if i < pl.count or j < pl.count:
+                assert _margin(solids[i], solids[j]) <= 1e-12

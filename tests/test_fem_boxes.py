@@ -176,19 +176,27 @@ def test_analysed_mass_is_the_bill_of_materials(dome_boxes):
     assert bx.masses["analysed"] == pytest.approx(bill, rel=1e-12) and bx.structure.mass_kg == pytest.approx(bill, rel=1e-12)
 
 
-def test_two_plies_add_the_second_wall_of_every_interior_edge_and_joint_mass_overrides():
+def test_one_ply_drops_the_second_ply_of_every_interior_edge_and_joint_mass_overrides():
+    # default: two plies (2 t_w) inside, one (t_w) on the boundary, as fabricated: analysed = bill;
+    # wall_plies=1: one wall of t_w per edge, i.e. the bill less one of the two plies of every
+    # interior edge (their mean volume, net of holes, summed here from the parts)
     from hexfem.fabrication import bill_of_materials
     from hexfem.fem.boxes import panel_boxes
 
     net, fab = _fabrication()
     bill = bill_of_materials(fab)
-    w = fab.parts.walls
+    pl = fab.parts.plies
     interior = fab.mesh.edge_face_count == 2
-    second = float(w.volume[interior].sum()) * PLY.density  # the bill's own wall volumes, net of holes
-    bx = panel_boxes(fab, wall_plies=2)
-    mass, _ = _reaction_mass(bx.structure, net)
-    assert mass == pytest.approx(bill["total_mass_kg"] + second, rel=1e-12)
+    bx = panel_boxes(fab)
+    assert bx.diagnostics["wall_plies"] == 2 and bx.diagnostics["wall_parts"] == int(fab.mesh.face_sizes.sum())
     assert set(np.round(bx.wall_thickness[interior], 9)) == {0.02} and set(np.round(bx.wall_thickness[~interior], 9)) == {0.01}
+    mass, _ = _reaction_mass(bx.structure, net)
+    assert mass == pytest.approx(bill["total_mass_kg"], rel=1e-12)
+    second = sum(0.5 * float(pl.volume[pl.edge == e].sum()) for e in np.flatnonzero(interior)) * PLY.density
+    bx = panel_boxes(fab, wall_plies=1)
+    mass, _ = _reaction_mass(bx.structure, net)
+    assert mass == pytest.approx(bill["total_mass_kg"] - second, rel=1e-12)
+    assert set(np.round(bx.wall_thickness, 9)) == {0.01} and "less the second ply" in bx.diagnostics["modelled"]
     # 0.5 kg per joint instead of the printed ones
     bx = panel_boxes(fab, joint_mass=0.5)
     joints = next(r for r in bill["parts"] if r["part"] == "joint")

@@ -14,7 +14,14 @@ each ply lies on its own box's side of it:
   panel sits on the tops of its plies, touching them, without overlap;
 * **ends**: mitred on the bisector plane of the box's corner (the two wall planes of the
   face's sides at that vertex, which meet on its node axis), so the plies of one box meet on
-  that plane without overlap; the outer edge of each end stays on the axis;
+  that plane without overlap; the outer edge of each end stays on the axis. At a corner
+  sharper than :data:`MITRE_MIN_DEG` (slivers, e.g. at the feet of a planarized net) a butt
+  joint instead: the ply leaving the vertex (in the face's order) runs through to the other
+  wall's plane, the arriving one stops on the first one's inner face (its outer face then
+  ends short of the axis, by t_w / sin of the corner angle). Where even that eats a ply (a
+  sliver corner whose node axis leans far along the wall), both plies of the corner end
+  square to their walls and overlap near the axis (``WallPlies.square``, counted in the
+  fabrication's summary);
 * **bottom**: square to the wall plane.
 
 Each of the six faces is planar by construction: the ply is a hexahedron (a prismatoid between
@@ -32,11 +39,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..net.geometry import frame_uv, shoelace, unit
+from ..net.geometry import ccw, frame_uv, inside_margin, shoelace, unit
 from ..net.polymesh import PolyMesh
 from .holes import Holes
 
-__all__ = ["WallPlies", "build_plies", "ply_holes", "hexahedron_triangles", "ply_labels"]
+#: Box corners (the angle between the two walls inside the box) of at least this angle [deg] are
+#: mitred; sharper ones get a butt joint (a mitre there would eat the plies' inner faces).
+MITRE_MIN_DEG = 30.0
+
+__all__ = ["MITRE_MIN_DEG", "WallPlies", "build_plies", "ply_holes", "hexahedron_triangles", "ply_labels"]
 
 #: Closed triangle mesh of a ply's 8 points (outer corners 0..3, inner corners 4..7, both in the
 #: wall's corner order v_i, v_j, bottom at v_j, bottom at v_i), oriented for an outer outline
@@ -76,6 +87,11 @@ class WallPlies:
         The hexahedron's volume, and net of holes [m³].
     holes : Holes
         ``part`` = ply; centres on the outer face.
+    butt : (P, 2) bool
+        The end at v_i / v_j is a butt joint (a sharp box corner), not a mitre.
+    square : (P, 2) bool
+        The end is square to the wall: a sharp corner where a butt joint would eat a ply; the
+        two plies of that corner overlap near its axis (their overlap is billed twice).
     """
 
     edge: np.ndarray
@@ -96,6 +112,8 @@ class WallPlies:
     solid_volume: np.ndarray
     volume: np.ndarray
     holes: Holes
+    butt: np.ndarray
+    square: np.ndarray
 
     @property
     def count(self) -> int:
@@ -135,7 +153,7 @@ def _halfedge_prev(mesh: PolyMesh) -> np.ndarray:
 
 
 def build_plies(mesh: PolyMesh, walls: dict, face_normals: np.ndarray, *, thickness: float) -> dict:
-    """The geometry of every ply, as the fields of :class:`WallPlies` but the volumes net of holes and ``holes``.
+    """The geometry of every ply, as the fields of :class:`WallPlies` but ``volume`` (net of holes) and ``holes``.
 
     Parameters
     ----------
@@ -164,40 +182,73 @@ def build_plies(mesh: PolyMesh, walls: dict, face_normals: np.ndarray, *, thickn
     inward = np.cross(face_normals[f], mesh.vertices[he[:, 1]] - mesh.vertices[he[:, 0]])
     sign = np.where(np.einsum("ij,ij->i", inward, n_w) >= 0, 1.0, -1.0)
     w = sign[:, None] * n_w
-    # mitre planes: bisectors of this ply's wall and the box's other wall at each end
+    # the box's other wall at each end: its ply's inward normal and its wall plane's origin
     prev, nxt = _halfedge_prev(mesh), mesh.halfedge_next
     forward = he[:, 0] == edges[e, 0]  # the half-edge runs v_i -> v_j
-    other_i = np.where(forward[:, None], w[prev], w[nxt])  # the box's other wall at v_i
-    other_j = np.where(forward[:, None], w[nxt], w[prev])
+    o_w = walls["origin"][e]
     x_top = unit(corners[:, 1] - corners[:, 0])
     x_bot = unit(corners[:, 2] - corners[:, 3])
-
-    def mitre(other, top, bottom):
-        line = unit(top - bottom)
-        m = w - other
-        straight = np.linalg.norm(m, axis=1) < 1e-9  # walls in one plane: a square end
-        m[straight] = x_top[straight]
-        return m - np.einsum("ij,ij->i", m, line)[:, None] * line
-
-    m_i = mitre(other_i, corners[:, 0], corners[:, 3])
-    m_j = mitre(other_j, corners[:, 1], corners[:, 2])
     nf = face_normals[f]
     p_top = nf - np.einsum("ij,ij->i", nf, x_top)[:, None] * x_top
     p_bot = np.cross(x_bot, n_w)
-    inner = np.empty_like(corners)
-    for c, (p, m) in enumerate(((p_top, m_i), (p_top, m_j), (p_bot, m_j), (p_bot, m_i))):
-        # the inner corner: on the inner plane (w . d = t), the top or bottom plane and the mitre
-        d = np.cross(p, m)
-        inner[:, c] = corners[:, c] + thickness * d / np.einsum("ij,ij->i", w, d)[:, None]
+
+    def end_plane(other, top, bottom, leaves, square):
+        """(normal, offset) of the end plane at one end, and whether it is a butt joint."""
+        w_o, o_o = w[other], o_w[other]
+        line = unit(top - bottom)
+        m = w - w_o  # the bisector of the two walls (a mitre)
+        straight = (np.linalg.norm(m, axis=1) < 1e-9) | square  # walls in one plane (or a fallback): square
+        m[straight] = x_top[straight]
+        m = m - np.einsum("ij,ij->i", m, line)[:, None] * line
+        d = np.einsum("ij,ij->i", m, top)
+        # a corner sharper than MITRE_MIN_DEG: a butt joint, the ply leaving the vertex runs
+        # through to the other wall's plane, the arriving one stops on the first's inner face
+        butt = (np.einsum("ij,ij->i", w, w_o) < -np.cos(np.radians(MITRE_MIN_DEG))) & ~square
+        d_butt = np.einsum("ij,ij->i", w_o, o_o) + np.where(leaves, 0.0, thickness)
+        return np.where(butt[:, None], w_o, m), np.where(butt, d_butt, d), butt
+
+    d_out = np.einsum("ij,ij->i", w, o_w)
+    d_top = np.einsum("ij,ij->i", p_top, corners[:, 0])
+    d_bot = np.einsum("ij,ij->i", p_bot, corners[:, 3])
+    wall_corners = corners
+    vi, vj = edges[e, 0], edges[e, 1]
+
+    def solve(square_i, square_j):
+        n_i, d_i, butt_i = end_plane(np.where(forward, prev, nxt), wall_corners[:, 0], wall_corners[:, 3], forward,
+                                     square_i)
+        n_j, d_j, butt_j = end_plane(np.where(forward, nxt, prev), wall_corners[:, 1], wall_corners[:, 2], ~forward,
+                                     square_j)
+        faces = np.empty((2, len(e), 4, 3))
+        for side, dw in enumerate((d_out, d_out + thickness)):
+            for c, (pn, pd, mn, md) in enumerate(((p_top, d_top, n_i, d_i), (p_top, d_top, n_j, d_j),
+                                                   (p_bot, d_bot, n_j, d_j), (p_bot, d_bot, n_i, d_i))):
+                # the corner: on the outer / inner plane, the top / bottom plane and the end plane
+                a = np.stack([w, pn, mn], axis=1)
+                faces[side, :, c] = np.linalg.solve(a, np.stack([dw, pd, md], axis=1)[..., None])[..., 0]
+        outer, inner = faces
+        offs = np.arange(len(e) + 1) * 4
+        a_out = shoelace(frame_uv(outer, o_w[:, None], x_top[:, None], np.cross(n_w, x_top)[:, None]).reshape(-1, 2), offs)
+        a_in = shoelace(frame_uv(inner, o_w[:, None], x_top[:, None], np.cross(n_w, x_top)[:, None]).reshape(-1, 2), offs)
+        runs = np.min([np.einsum("ij,ij->i", q[:, 1] - q[:, 0], x_top) for q in (outer, inner)]
+                      + [np.einsum("ij,ij->i", q[:, 2] - q[:, 3], x_bot) for q in (outer, inner)], axis=0)
+        bad = (np.sign(a_in) != np.sign(a_out)) | (runs <= 0)
+        return outer, inner, butt_i, butt_j, bad
+
+    none = np.zeros(len(e), bool)
+    corners, inner, butt_i, butt_j, bad = solve(none, none)
+    # a butt joint that still eats a ply (a sliver corner whose axis leans far along the wall):
+    # both plies of that corner end square (overlapping each other near the axis), once
+    failed = {(int(f[k]), int(vi[k])) for k in np.flatnonzero(bad & butt_i)}
+    failed |= {(int(f[k]), int(vj[k])) for k in np.flatnonzero(bad & butt_j)}
+    square = np.array([[(int(ff), int(a)) in failed, (int(ff), int(b)) in failed]
+                       for ff, a, b in zip(f, vi, vj)], bool).reshape(-1, 2)
+    if failed:
+        corners, inner, butt_i, butt_j, bad = solve(square[:, 0], square[:, 1])
     origin, x, y = walls["origin"][e], walls["x_axis"][e], walls["y_axis"][e]
-    uv = walls["uv"][e]
+    uv = frame_uv(corners, origin[:, None, :], x[:, None, :], y[:, None, :])
     inner_uv = frame_uv(inner, origin[:, None, :], x[:, None, :], y[:, None, :])
     offs = np.arange(len(e) + 1) * 4
     a_out = shoelace(uv.reshape(-1, 2), offs)
-    a_in = shoelace(inner_uv.reshape(-1, 2), offs)
-    runs = np.minimum(np.einsum("ij,ij->i", inner[:, 1] - inner[:, 0], x_top),
-                      np.einsum("ij,ij->i", inner[:, 2] - inner[:, 3], x_bot))
-    bad = (np.sign(a_in) != np.sign(a_out)) | (runs <= 0)
     if np.any(bad):
         k = int(np.flatnonzero(bad)[0])
         raise InputError(
@@ -210,12 +261,15 @@ def build_plies(mesh: PolyMesh, walls: dict, face_normals: np.ndarray, *, thickn
     return dict(
         edge=e.copy(), face=f.copy(), side=side, sign=sign, outer=corners, inner=inner, uv=uv, inner_uv=inner_uv,
         normal=w, origin=origin, x_axis=x, y_axis=y, height=float(walls["height"]), thickness=float(thickness),
-        area=np.abs(a_out), solid_volume=volume,
+        area=np.abs(a_out), solid_volume=volume, butt=np.stack([butt_i, butt_j], axis=1), square=square,
     )
 
 
-def ply_holes(plies: dict, wall_holes: Holes) -> Holes:
+def ply_holes(plies: dict, wall_holes: Holes) -> tuple[Holes, np.ndarray]:
     """The plies' holes from the wall planes' (module docstring).
+
+    A wall-plane hole any of whose ply copies comes closer to its ply's outline than its radius
+    (a ply shortened at a butt joint) is left out of every ply.
 
     Parameters
     ----------
@@ -224,6 +278,13 @@ def ply_holes(plies: dict, wall_holes: Holes) -> Holes:
     wall_holes : Holes
         Holes on the wall planes (``part`` = edge): bolts, and pilots whose ``axis`` is the
         joint screw's direction.
+
+    Returns
+    -------
+    holes : Holes
+        ``part`` = ply.
+    keep : (H,) bool
+        The wall-plane holes that fit every ply of their edge.
     """
     edge, sign = plies["edge"], plies["sign"]
     n_edges = int(max(edge.max(initial=-1), wall_holes.part.max(initial=-1))) + 1
@@ -250,5 +311,10 @@ def ply_holes(plies: dict, wall_holes: Holes) -> Holes:
     ply = np.concatenate([b_ply, p_ply]).astype(np.int64)
     axis = np.concatenate([plies["normal"][b_ply], wall_holes.axis[pilots]])
     h = wall_holes.subset(src)
-    return Holes(part=ply, center=h.center, axis=axis, uv=h.uv, diameter=h.diameter,
-                 depth=np.full(ply.size, float(plies["thickness"])), kind=h.kind, fits=h.fits)
+    fits = inside_margin(h.uv, ccw(plies["uv"][ply])) >= 0.5 * h.diameter
+    keep = np.ones(wall_holes.count, bool)
+    keep[src[~fits]] = False
+    sel = keep[src]
+    holes = Holes(part=ply[sel], center=h.center[sel], axis=axis[sel], uv=h.uv[sel], diameter=h.diameter[sel],
+                  depth=np.full(int(sel.sum()), float(plies["thickness"])), kind=h.kind[sel], fits=h.fits[sel])
+    return holes, keep

@@ -195,6 +195,8 @@ class Fabrication:
                 "panels": p.panels.count,
                 "walls": p.plies.count,
                 "wall_planes": p.walls.count,
+                "wall_butt_ends": int(p.plies.butt.sum()),
+                "wall_square_ends": int(p.plies.square.sum()),
                 "joints": p.joints.count,
                 "panel_holes": p.panels.holes.count,
                 "wall_holes": p.plies.holes.count,
@@ -443,12 +445,16 @@ def fabricate(
     pilots, clash = drop_clashing(pilots, bolts)
     drop_pilot += clash
     wall_holes = Holes.concat([bolts, pilots])
-    walls_obj = Walls(**walls, holes=wall_holes)
     plies = build_plies(mesh, walls, nf, thickness=wall_thickness)
-    p_holes = ply_holes(plies, wall_holes)
+    p_holes, keep = ply_holes(plies, wall_holes)
+    drop_pilot += int((~keep & (wall_holes.kind == "pilot")).sum())
+    drop_wall_bolt = int((~keep & (wall_holes.kind == "bolt")).sum())
+    wall_holes = wall_holes.subset(keep)
+    walls_obj = Walls(**walls, holes=wall_holes)
     p_hole_vol = np.bincount(p_holes.part, weights=p_holes.removed_volume, minlength=len(plies["edge"]))
     plies_obj = WallPlies(**plies, volume=plies["solid_volume"] - p_hole_vol, holes=p_holes)
-    dropped = {"panel_bolts": drop_panel, "joint_screws": drop_joint, "wall_pilots": drop_pilot}
+    dropped = {"panel_bolts": drop_panel, "joint_screws": drop_joint, "wall_pilots": drop_pilot,
+               "wall_bolts": drop_wall_bolt}
     if any(dropped.values()):
         warnings.warn(
             "holes left out because they do not fit their part (closer to the outline than their "

@@ -178,7 +178,8 @@ def write_step(fab: Fabrication, path: str | Path, *, holes: bool = False) -> di
     Returns
     -------
     dict
-        ``joint_volumes_m3`` (OpenCASCADE volumes of the joint solids) and ``timings_s``.
+        ``joint_volumes_m3`` and ``ply_volumes_m3`` (OpenCASCADE volumes of the joint and wall
+        ply solids) and ``timings_s``.
     """
     from ..gmsh_session import gmsh_session
 
@@ -193,10 +194,11 @@ def write_step(fab: Fabrication, path: str | Path, *, holes: bool = False) -> di
         occ.synchronize()
         timings["step_build_s"] = time.perf_counter() - t0
         volumes = np.array([occ.getMass(3, v) for v in joints]) / MM**3
+        ply_volumes = np.array([occ.getMass(3, v) for v in walls]) / MM**3
         t0 = time.perf_counter()
         with _quiet_stdout():
             gmsh.write(str(path))
         timings["step_write_s"] = time.perf_counter() - t0
     # the file's name only: the folder may be the temporary one of an atomic output
     log.info("STEP: %d panels, %d wall plies, %d joints -> %s", len(panels), len(walls), len(joints), path.name)
-    return {"joint_volumes_m3": volumes, "timings_s": timings}
+    return {"joint_volumes_m3": volumes, "ply_volumes_m3": ply_volumes, "timings_s": timings}
