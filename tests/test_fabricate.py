@@ -379,9 +379,9 @@ def _margin(p, q):
 def test_plies_touch_on_their_wall_plane_and_panels_sit_on_their_plies(which, sphere, bowl):
     # ridges (sphere) and valleys (bowl): the two plies of an interior edge are disjoint solids
     # touching on the wall plane (the largest ball inside both has radius 0: overlap volume 0,
-    # separation 0); so are the plies of one box at a corner (their mitre), and every panel and
-    # every ply at its vertices (a panel on its plies' bevelled tops). Panels against panels are
-    # not checked: they are extruded along their own normals (an overlap in valleys).
+    # separation 0); so are the plies of one box at a corner (their mitre), every panel and
+    # every ply at its vertices (a panel on its plies' bevelled tops) and neighbouring panels
+    # (their edges bevelled into the wall planes).
     mesh, fab = {"sphere": sphere[::2], "bowl": bowl}[which]
     pl, pan = fab.parts.plies, fab.parts.panels
     edges = fab.parts.walls.edges
@@ -395,11 +395,11 @@ def test_plies_touch_on_their_wall_plane_and_panels_sit_on_their_plies(which, sp
     n_pairs = 0
     for i in range(len(solids)):
         for j in range(i + 1, len(solids)):
-            if j >= pl.count and i >= pl.count or not verts[i] & verts[j]:
+            if not verts[i] & verts[j]:
                 continue
             r = _margin(solids[i], solids[j])
             assert r <= size, (i, j, r)
-            if j < pl.count and pl.edge[i] == pl.edge[j]:
+            if j < pl.count and pl.edge[i] == pl.edge[j] or i >= pl.count and len(verts[i] & verts[j]) == 2:
                 assert r >= -size  # touching: separation 0
             n_pairs += 1
     assert n_pairs > 2 * pl.count
@@ -416,6 +416,17 @@ def test_plies_touch_on_their_wall_plane_and_panels_sit_on_their_plies(which, sp
         assert np.all((pl.points[m] - v0) @ nf[f] <= 1e-12)
         # the inner face is the outer one moved by the thickness into the box
         np.testing.assert_allclose((pl.inner[m] - pl.outer[m]) @ pl.normal[m], pl.thickness, rtol=1e-12)
+    # a panel's side faces lie in its edges' wall planes, its top the thickness above its face
+    w = fab.parts.walls
+    edge_id = {tuple(ed): i for i, ed in enumerate(edges.tolist())}
+    for f, face in enumerate(mesh.faces):
+        s = slice(pan.offsets[f], pan.offsets[f + 1])
+        b, t = pan.bottom[s], pan.top[s]
+        np.testing.assert_allclose((t - b) @ nf[f], pan.thickness, rtol=1e-12)
+        for k in range(len(face)):
+            e = edge_id[tuple(sorted((int(face[k]), int(face[(k + 1) % len(face)]))))]
+            quad = np.array([b[k], b[(k + 1) % len(face)], t[k], t[(k + 1) % len(face)]])
+            np.testing.assert_allclose((quad - w.origin[e]) @ w.normal[e], 0.0, atol=1e-12)
 
 
 def test_bolt_holes_through_both_plies_are_coaxial_and_pilots_enter_from_their_screw(sphere):
@@ -449,7 +460,7 @@ def test_bolt_holes_through_both_plies_are_coaxial_and_pilots_enter_from_their_s
             assert side == pl.sign[m]
 
 
-def test_bill_wall_mass_from_the_ply_outlines(sphere):
+def test_bill_masses_from_the_part_outlines(sphere):
     # each ply is a prismatoid between its parallel outer and inner faces (planes t_w apart):
     # V = t/6 (A_outer + A_inner + 4 A_mid), A_mid the section through the midpoints of its
     # straight lateral edges; less pi (d/2)^2 t per hole (drilled square to the faces);
@@ -471,6 +482,17 @@ def test_bill_wall_mass_from_the_ply_outlines(sphere):
     # the mitres and bevels take 1-2 % off the plain outline x thickness
     plain = float(np.sum(shoelace(pl.uv) * t - holes)) * rho
     assert 0.97 * plain < row["mass_kg"] < plain
+    # panels: the same prismatoid between the cut outline and the bevelled top outline
+    pan = fab.parts.panels
+    tp = fab.options["panel_thickness"]
+    v = 0.0
+    for f in range(pan.count):
+        s = slice(pan.offsets[f], pan.offsets[f + 1])
+        b, top = pan.uv[s], pan.top_uv[s]
+        v += tp / 6 * (shoelace(b) + shoelace(top) + 4 * shoelace(0.5 * (b + top)))
+    v -= float(np.sum(np.pi * (0.5 * pan.holes.diameter) ** 2 * tp))
+    row = [r for r in bill_of_materials(fab)["parts"] if r["part"] == "panel"][0]
+    assert row["mass_kg"] == pytest.approx(v * rho, rel=1e-12)
 
 
 def test_too_thick_plies_for_their_mitres_are_refused(sphere):
@@ -514,12 +536,11 @@ def test_sharp_box_corners_get_butt_joints():
         outer = np.linalg.norm(pl.outer[m, 1] - pl.outer[m, 0])
         inner = np.linalg.norm(pl.inner[m, 1] - pl.inner[m, 0])
         assert inner == pytest.approx(outer - 2 * t, abs=1e-12)
-    # no two parts overlap (plies with plies, panels with plies)
+    # no two parts overlap
     solids = [pl.points[m] for m in range(pl.count)]
     pan = fab.parts.panels
     solids += [np.concatenate([pan.bottom[pan.offsets[f]:pan.offsets[f + 1]],
                                pan.top[pan.offsets[f]:pan.offsets[f + 1]]]) for f in range(pan.count)]
     for i in range(len(solids)):
-        for j in range(i + 1, min(len(solids), pl.count + pan.count)):
-            if i < pl.count or j < pl.count:
-                assert _margin(solids[i], solids[j]) <= 1e-12
+        for j in range(i + 1, len(solids)):
+            assert _margin(solids[i], solids[j]) <= 1e-12

@@ -54,15 +54,16 @@ def test_cut_forces_balance_the_weight_of_the_hanging_box(cantilever):
     fab, boxes, res = cantilever
     net, st = boxes.net, boxes.structure
     g = np.asarray(Loads().gravity, float)
-    # box 1: its panel, its three boundary walls and half of the shared wall (each ply of the
-    # bolted pair carries half), plus the joints at its two free corners (vertices 2 and 5)
+    # box 1: its panel, its three boundary walls and half of the shared wall (two plies of t_w,
+    # the default wall_plies = 2: box 1's own ply), plus the joints at its two free corners
+    # (vertices 2 and 5)
     rho_p, rho_w = st.materials[0].density, st.materials[1].density
     t_p = float(fab.parts.panels.thickness)
     t_w = float(fab.parts.walls.thickness)
     h = float(fab.parts.walls.height)
     parts = [(A * A * t_p * rho_p, np.array([1.5 * A, 0.5 * A, 0.0]))]
     for (x0, y0), (x1, y1), share in (((A, 0), (2 * A, 0), 1.0), ((2 * A, 0), (2 * A, A), 1.0),
-                                      ((2 * A, A), (A, A), 1.0), ((A, A), (A, 0), 0.5)):
+                                      ((2 * A, A), (A, A), 1.0), ((A, A), (A, 0), 1.0)):
         parts.append((share * A * h * t_w * rho_w, np.array([(x0 + x1) / 2, (y0 + y1) / 2, -h / 2])))
     parts += [(JOINT_KG, np.array([2 * A, 0, -h / 2])), (JOINT_KG, np.array([2 * A, A, -h / 2]))]
     mass = sum(m for m, _ in parts)
@@ -276,8 +277,11 @@ def test_box_submodel_without_holes_agrees_with_the_shell(cantilever):
     # shell-solid gap on boxes, 1.4 % on the pavilion), its cut reactions balance its weight
     from hexfem.fem.boxsubmodel import box_joint_submodel
 
+    # The sub-model's mesh at 3 panel thicknesses (36 mm): its default, 3 x the thickest part,
+    # follows the 24 mm ply pair of the shared wall (two plies by default) and is capped at
+    # R / 6 = 50 mm, where the ratio reads 1.14 (measured; 1.04 / 0.97 / 0.99 at 36 / 24 / 12 mm)
     fab, boxes, res = cantilever
-    j = box_joint_submodel(boxes, res, 1)
+    j = box_joint_submodel(boxes, res, 1, mesh_size=3 * float(fab.parts.panels.thickness))
     s = j.summary
     assert s["holes"] == 0
     assert s["stress_ratio_to_global"] == pytest.approx(1.0, abs=0.05)

@@ -43,6 +43,10 @@ def test_ear_clipping_tiles_non_convex_polygons(seed):
         assert a.sum() == pytest.approx(sign * area, rel=1e-12)
 
 
+def _area2d(uv):
+    return 0.5 * abs(np.sum(uv[:, 0] * np.roll(uv[:, 1], -1) - np.roll(uv[:, 0], -1) * uv[:, 1]))
+
+
 def test_part_meshes_are_closed_outward_and_hold_the_parts_volumes(fab):
     p = fab.parts
     meshes = part_meshes(fab)
@@ -53,7 +57,11 @@ def test_part_meshes_are_closed_outward_and_hold_the_parts_volumes(fab):
 
     pl = p.plies
     ply_volume = pl.thickness / 6 * (area(pl.outer) + area(pl.inner) + 4 * area(0.5 * (pl.outer + pl.inner)))
-    volume = {"panel": p.panels.area * p.panels.thickness, "wall": ply_volume, "joint": p.joints.solid_volume}
+    pan = p.panels
+    panel_volume = np.array([
+        pan.thickness / 6 * (_area2d(pan.uv[s]) + _area2d(pan.top_uv[s]) + 4 * _area2d(0.5 * (pan.uv[s] + pan.top_uv[s])))
+        for s in (slice(pan.offsets[f], pan.offsets[f + 1]) for f in range(pan.count))])
+    volume = {"panel": panel_volume, "wall": ply_volume, "joint": p.joints.solid_volume}
     for kind, pm in meshes.items():
         assert pm.count == {"panel": p.panels.count, "wall": fab.mesh.face_sizes.sum(), "joint": p.joints.count}[kind]
         for i in range(pm.count):

@@ -61,9 +61,9 @@ def test_dxf_reopens_with_every_part_hole_and_label(shop):
         msp = doc.modelspace()
         polys = msp.query('LWPOLYLINE[layer=="CUT"]')
         assert len(polys) == len(labels) and all(pl.closed for pl in polys)
-        if name == "walls.dxf":  # each ply's inner face (bevels and mitres) beside its cut outline
-            bevels = msp.query('LWPOLYLINE[layer=="BEVEL"]')
-            assert len(bevels) == len(labels) and all(pl.closed for pl in bevels)
+        # each part's other face (a ply's inner face, a panel's top: bevels and mitres) beside its cut outline
+        bevels = msp.query('LWPOLYLINE[layer=="BEVEL"]')
+        assert len(bevels) == len(labels) and all(pl.closed for pl in bevels)
         circles = msp.query("CIRCLE")
         assert len(circles) == part.holes.count
         np.testing.assert_allclose(

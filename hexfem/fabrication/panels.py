@@ -21,19 +21,27 @@ WALL_NORMALS = ("vertex", "edge")
 class Panels:
     """Planar panels with thickness, one per face.
 
+    A panel's underside is its face (the net face, on the face plane); its top lies the
+    thickness above, and its edges are bevelled into the wall planes: each top corner is where
+    the corner's node axis meets the top plane, so that on the exact (offset) axes every side
+    face lies in its edge's wall plane and neighbouring panels touch on it (on other axes the
+    sides follow the axes, twisted like the walls).
+
     Attributes
     ----------
     offsets : (F + 1,) int
-        Panel f has corners ``offsets[f]:offsets[f+1]`` of ``bottom``, ``top`` and ``uv``.
+        Panel f has corners ``offsets[f]:offsets[f+1]`` of ``bottom``, ``top``, ``uv`` and ``top_uv``.
     bottom, top : (M, 3)
-        Corners on the face's plane and moved by the thickness along ``normal``.
-    uv : (M, 2)
-        Outline in the panel's own frame (origin at the centroid).
+        Corners on the face's plane (the cut outline) and on the top plane along the node axes.
+    uv, top_uv : (M, 2)
+        Bottom outline (the cut outline) and top outline (the bevels) in the panel's own frame
+        (origin at the centroid).
     normal, origin, x_axis, y_axis : (F, 3)
         Panel plane and frame: point = origin + u x_axis + v y_axis.
     thickness : float
     area, volume : (F,)
-        Outline area [m²] and volume net of holes [m³].
+        Outline area [m²] and volume net of holes [m³] (a prismatoid between the bottom and top
+        outlines).
     holes : Holes
     """
 
@@ -41,6 +49,7 @@ class Panels:
     bottom: np.ndarray
     top: np.ndarray
     uv: np.ndarray
+    top_uv: np.ndarray
     normal: np.ndarray
     origin: np.ndarray
     x_axis: np.ndarray
@@ -113,7 +122,7 @@ class Walls:
         return int(self.edges.shape[0])
 
 
-def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, *, thickness, hole_diameter,
+def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, axes: np.ndarray, *, thickness, hole_diameter,
                  edge_distance, holes_per_edge) -> tuple[Panels, int]:
     """Panels on the face planes with their bolt holes.
 
@@ -125,6 +134,8 @@ def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, *, thickness,
     dist : (M,)
         Corner distances to the face planes (``mesh.face_planes()[2]``); the corners are
         projected onto the planes.
+    axes : (N, 3)
+        Unit node axes (pointing to the panels' side); the top corners lie on them.
     thickness, hole_diameter, edge_distance : float
         [m].
     holes_per_edge : int
@@ -149,15 +160,26 @@ def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, *, thickness,
     if np.any(area <= 0):
         f = int(np.argmin(area))
         raise InputError(f"face {f} has a degenerate or self-overlapping outline (area {area[f]:.3g} m^2)")
-    top = bottom + thickness * corner_n
+    d = axes[mesh.face_indices]
+    rise = np.einsum("ij,ij->i", d, corner_n)
+    if np.any(rise < 0.1):
+        m = int(np.argmin(rise))
+        raise InputError(f"the node axis at vertex {int(mesh.face_indices[m])} is {np.degrees(np.arccos(np.clip(rise[m], -1, 1))):.3g} "
+                         f"degrees from the normal of face {int(fid[m])}; a panel cannot be bevelled along it "
+                         "(at most 84 degrees)")
+    top = bottom + (thickness / rise)[:, None] * d
+    top_uv = frame_uv(top - thickness * corner_n, origin[fid], x[fid], y[fid])
     holes, dropped = panel_bolt_holes(
         mesh, uv, origin, x, y, nf, thickness=thickness, hole_diameter=hole_diameter,
         edge_distance=edge_distance, holes_per_edge=holes_per_edge,
     )
     hole_area = np.bincount(holes.part, weights=np.pi * (0.5 * holes.diameter) ** 2, minlength=mesh.n_faces)
-    volume = (area - hole_area) * thickness
+    # a prismatoid between parallel outlines: V = t/6 (A_bottom + A_top + 4 A_mid)
+    a_top = shoelace(top_uv, mesh.face_offsets)
+    a_mid = shoelace(0.5 * (uv + top_uv), mesh.face_offsets)
+    volume = (area + a_top + 4 * a_mid) * thickness / 6 - hole_area * thickness
     return Panels(
-        offsets=mesh.face_offsets, bottom=bottom, top=top, uv=uv, normal=nf, origin=origin,
+        offsets=mesh.face_offsets, bottom=bottom, top=top, uv=uv, top_uv=top_uv, normal=nf, origin=origin,
         x_axis=x, y_axis=y, thickness=thickness, area=area, volume=volume, holes=holes,
     ), dropped
 

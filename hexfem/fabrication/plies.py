@@ -18,10 +18,10 @@ each ply lies on its own box's side of it:
   sharper than :data:`MITRE_MIN_DEG` (slivers, e.g. at the feet of a planarized net) a butt
   joint instead: the ply leaving the vertex (in the face's order) runs through to the other
   wall's plane, the arriving one stops on the first one's inner face (its outer face then
-  ends short of the axis, by t_w / sin of the corner angle). Where even that eats a ply (a
-  sliver corner whose node axis leans far along the wall), both plies of the corner end
-  square to their walls and overlap near the axis (``WallPlies.square``, counted in the
-  fabrication's summary);
+  ends short of the axis, by t_w / sin of the corner angle); where that eats the arriving ply
+  (a sliver corner whose node axis leans far along the wall) the other one runs through, and
+  where both ways fail, both plies of the corner end square to their walls and overlap near
+  the axis (``WallPlies.square``, counted in the fabrication's summary);
 * **bottom**: square to the wall plane.
 
 Each of the six faces is planar by construction: the ply is a hexahedron (a prismatoid between
@@ -213,11 +213,12 @@ def build_plies(mesh: PolyMesh, walls: dict, face_normals: np.ndarray, *, thickn
     wall_corners = corners
     vi, vj = edges[e, 0], edges[e, 1]
 
-    def solve(square_i, square_j):
-        n_i, d_i, butt_i = end_plane(np.where(forward, prev, nxt), wall_corners[:, 0], wall_corners[:, 3], forward,
-                                     square_i)
-        n_j, d_j, butt_j = end_plane(np.where(forward, nxt, prev), wall_corners[:, 1], wall_corners[:, 2], ~forward,
-                                     square_j)
+    def solve(swap, square):
+        """Corners with the butt roles swapped / square ends at the ((P, 2) masks) ends."""
+        n_i, d_i, butt_i = end_plane(np.where(forward, prev, nxt), wall_corners[:, 0], wall_corners[:, 3],
+                                     forward ^ swap[:, 0], square[:, 0])
+        n_j, d_j, butt_j = end_plane(np.where(forward, nxt, prev), wall_corners[:, 1], wall_corners[:, 2],
+                                     ~forward ^ swap[:, 1], square[:, 1])
         faces = np.empty((2, len(e), 4, 3))
         for side, dw in enumerate((d_out, d_out + thickness)):
             for c, (pn, pd, mn, md) in enumerate(((p_top, d_top, n_i, d_i), (p_top, d_top, n_j, d_j),
@@ -234,16 +235,25 @@ def build_plies(mesh: PolyMesh, walls: dict, face_normals: np.ndarray, *, thickn
         bad = (np.sign(a_in) != np.sign(a_out)) | (runs <= 0)
         return outer, inner, butt_i, butt_j, bad
 
-    none = np.zeros(len(e), bool)
+    def corners_of(bad, butt_i, butt_j):
+        """(P, 2) the ends at the box corners (face, vertex) where a failing ply has a butt joint."""
+        failed = {(int(f[k]), int(vi[k])) for k in np.flatnonzero(bad & butt_i)}
+        failed |= {(int(f[k]), int(vj[k])) for k in np.flatnonzero(bad & butt_j)}
+        return np.array([[(int(ff), int(a)) in failed, (int(ff), int(b)) in failed]
+                         for ff, a, b in zip(f, vi, vj)], bool).reshape(-1, 2)
+
+    none = np.zeros((len(e), 2), bool)
     corners, inner, butt_i, butt_j, bad = solve(none, none)
-    # a butt joint that still eats a ply (a sliver corner whose axis leans far along the wall):
-    # both plies of that corner end square (overlapping each other near the axis), once
-    failed = {(int(f[k]), int(vi[k])) for k in np.flatnonzero(bad & butt_i)}
-    failed |= {(int(f[k]), int(vj[k])) for k in np.flatnonzero(bad & butt_j)}
-    square = np.array([[(int(ff), int(a)) in failed, (int(ff), int(b)) in failed]
-                       for ff, a, b in zip(f, vi, vj)], bool).reshape(-1, 2)
-    if failed:
-        corners, inner, butt_i, butt_j, bad = solve(square[:, 0], square[:, 1])
+    # a butt joint that eats a ply (a sliver corner whose axis leans far along the wall): the
+    # other ply of the corner runs through instead; where that fails too, both end square
+    # (overlapping each other near the axis)
+    swap = corners_of(bad, butt_i, butt_j)
+    square = none
+    if swap.any():
+        corners, inner, butt_i, butt_j, bad = solve(swap, none)
+        square = corners_of(bad, butt_i, butt_j)
+        if square.any():
+            corners, inner, butt_i, butt_j, bad = solve(swap & ~square, square)
     origin, x, y = walls["origin"][e], walls["x_axis"][e], walls["y_axis"][e]
     uv = frame_uv(corners, origin[:, None, :], x[:, None, :], y[:, None, :])
     inner_uv = frame_uv(inner, origin[:, None, :], x[:, None, :], y[:, None, :])

@@ -9,14 +9,15 @@ header says); the JSON/CSV bill is in SI units.
   out in rows of at most ``sheet_width``. A ply's cut outline is its outer face (the one that
   lies on the wall plane, against the neighbouring box's ply); its inner face, smaller by the
   bevelled top and the mitred ends (:mod:`hexfem.fabrication.plies`), is drawn in the same
-  frame on layer ``BEVEL``. Every wall plane has one ply per box: two on an interior edge.
+  frame on layer ``BEVEL``, as is a panel's top outline (its edges bevelled along the node
+  axes into the wall planes). Every wall plane has one ply per box: two on an interior edge.
 * ``joints/joint_v<vertex>.stl``: one binary STL per joint with its screw apertures
   (24-gons joined by bores, triangulated here in numpy/scipy), its apex at the origin.
 * ``walls.obj``: one quad per wall plane (face e = edge e), the cut outline on the wall's
   best-fit plane (where the two plies of an interior edge touch; a boundary ply's outer face)
   in the structure's 3D position, in metres like the net; corners v_i, v_j, bottom at v_j,
   bottom at v_i, four vertices per wall (not shared).
-* ``assembly.step``: panels (extruded outlines), wall plies (hexahedra, one per box edge) and
+* ``assembly.step``: panels (bevelled slabs), wall plies (hexahedra, one per box edge) and
   joints, in place; volumes in the order joints (joint order), panels (face order), plies
   (half-edge order: ``WallPlies``); holes and apertures only with ``step_holes`` (the DXF
   sheets and STL files always have them).
@@ -138,7 +139,8 @@ def write_dxf_sheets(
     th = min(text_height, 0.3 * ply.height)
     out = []
     for name, outlines, holes, labels, bevels in (
-        ("panels.dxf", panel_outlines, pan.holes, labels["panel"], None),
+        ("panels.dxf", panel_outlines, pan.holes, labels["panel"],
+         [pan.top_uv[pan.offsets[f] : pan.offsets[f + 1]] for f in range(pan.count)]),
         ("walls.dxf", list(ply.uv), ply.holes, labels["wall"], list(ply.inner_uv)),
     ):
         path = directory / name

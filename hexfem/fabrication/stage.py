@@ -4,7 +4,8 @@ Conventions (metres, radians; see :func:`fabricate`):
 
 * Face normals ``n_f`` are the least-squares plane normals of the (planar) faces, oriented
   like their Newell normals (counter-clockwise side). Panels sit on the ``+n_f`` side of the
-  net (the net is the panel's underside); walls and joints hang on the ``-n`` side.
+  net (the net is the panel's underside), their edges bevelled along the node axes into the
+  wall planes; walls and joints hang on the ``-n`` side.
 * ``n_avg(a,b)`` of an edge, ``n_avg(a,b,c)`` of a vertex and the deviation error
   ``e_dev(v_i) = max_j | h n_avg(a,b)_ij - h n_avg(a,b,c)_i |`` are defined in
   :mod:`hexfem.fabrication.normals`: the paper's measure of the mismatch between a planar wall
@@ -425,7 +426,7 @@ def fabricate(
 
     t0 = time.perf_counter()
     panels, drop_panel = build_panels(
-        mesh, nf, dist, thickness=panel_thickness, hole_diameter=hole_diameter,
+        mesh, nf, dist, node.directions, thickness=panel_thickness, hole_diameter=hole_diameter,
         edge_distance=edge_distance, holes_per_edge=holes_per_edge,
     )
     timings["panels_s"] = time.perf_counter() - t0

@@ -1,4 +1,4 @@
-"""STEP assembly of the parts through gmsh's OpenCASCADE kernel, built without booleans."""
+"""STEP assembly of the parts through gmsh's OpenCASCADE kernel, built face by face without booleans."""
 
 from __future__ import annotations
 
@@ -17,33 +17,48 @@ __all__ = ["write_step"]
 log = logging.getLogger("hexfem")
 
 
-def _add_polygon_face(occ, pts: np.ndarray, holes=()) -> int:
-    """Plane surface bounded by the polygon ``pts`` with circular holes (centre, normal, r)."""
-    ids = [occ.addPoint(*q) for q in pts]
-    lines = [occ.addLine(ids[i], ids[(i + 1) % len(ids)]) for i in range(len(ids))]
-    loops = [occ.addCurveLoop(lines)]
-    for c, n, r in holes:
-        loops.append(occ.addCurveLoop([occ.addCircle(*c, r, zAxis=list(n))]))
-    return occ.addPlaneSurface(loops)
-
-
-def _extruded(occ, pts: np.ndarray, vector: np.ndarray, holes=()) -> int:
-    """Prism of the polygon ``pts`` (with through holes) extruded by ``vector``; no booleans."""
-    ext = occ.extrude([(2, _add_polygon_face(occ, pts, holes))], *vector)
-    return [t for d, t in ext if d == 3][0]
-
-
 def _occ_panels(occ, fab: Fabrication, holes: bool) -> list[int]:
-    """Panels: the outline on the face plane extruded by the thickness along the normal."""
+    """Panels as B-rep solids built face by face (no booleans): the outline on the face plane,
+    the bevelled top outline, a side face per edge (planar on the exact axes, else a ruled
+    surface); with ``holes`` circular loops on both and a bore square to them."""
     pan = fab.parts.panels
     h = pan.holes
     groups = h.grouped(pan.count)
     out = []
     for f in range(pan.count):
         n = pan.normal[f]
-        circles = [(h.center[i] * MM, n, 0.5 * h.diameter[i] * MM) for i in groups[f]] if holes else ()
-        pts = pan.bottom[pan.offsets[f] : pan.offsets[f + 1]] * MM
-        out.append(_extruded(occ, pts, n * pan.thickness * MM, circles))
+        s = slice(pan.offsets[f], pan.offsets[f + 1])
+        bottom, top = pan.bottom[s] * MM, pan.top[s] * MM
+        k = len(bottom)
+        pb = [occ.addPoint(*q) for q in bottom]
+        pt = [occ.addPoint(*q) for q in top]
+        lb = [occ.addLine(pb[i], pb[(i + 1) % k]) for i in range(k)]
+        lt = [occ.addLine(pt[i], pt[(i + 1) % k]) for i in range(k)]
+        lv = [occ.addLine(pb[i], pt[i]) for i in range(k)]
+        loops_b, loops_t, surfs = [occ.addCurveLoop(lb)], [occ.addCurveLoop(lt)], []
+        sel = groups[f] if holes else np.zeros(0, np.int64)
+        for hh in sel:
+            c, r = h.center[hh] * MM, 0.5 * h.diameter[hh] * MM
+            cb = occ.addCircle(*c, r, zAxis=list(n))
+            ct = occ.addCircle(*(c + pan.thickness * MM * n), r, zAxis=list(n))
+            loops_b.append(occ.addCurveLoop([cb]))
+            loops_t.append(occ.addCurveLoop([ct]))
+            bore = occ.addThruSections([occ.addWire([cb]), occ.addWire([ct])], makeSolid=False, makeRuled=True)
+            surfs += [tag for dim, tag in bore if dim == 2]
+        surfs += [occ.addPlaneSurface(loops_b), occ.addPlaneSurface(loops_t)]
+        sew = bool(sel.size)
+        for i in range(k):
+            j = (i + 1) % k
+            quad = np.array([bottom[i], bottom[j], top[j], top[i]])
+            normal = np.cross(quad[2] - quad[0], quad[3] - quad[1])
+            off = np.abs((quad - quad[0]) @ (normal / np.linalg.norm(normal)))
+            loop = occ.addCurveLoop([lb[i], lv[j], -lt[i], -lv[i]])
+            if off.max() <= 1e-9 * np.linalg.norm(quad[2] - quad[0]):
+                surfs.append(occ.addPlaneSurface([loop]))
+            else:  # twisted along averaged axes: a filling surface through the four edges
+                surfs.append(occ.addSurfaceFilling(loop))
+                sew = True
+        out.append(occ.addVolume([occ.addSurfaceLoop(surfs, sewing=sew)]))
     return out
 
 
