@@ -495,13 +495,25 @@ def test_bill_masses_from_the_part_outlines(sphere):
     assert row["mass_kg"] == pytest.approx(v * rho, rel=1e-12)
 
 
-def test_too_thick_plies_for_their_mitres_are_refused(sphere):
+def test_plies_too_thick_for_their_mitres_end_square_with_a_warning(sphere):
     # mitred at a 120 degree box corner, a ply's inner face is 2 t / sqrt(3) shorter than its
-    # outer one: on the shortest edge (0.55 m) it vanishes at t = 0.55 sqrt(3) / 2 = 0.48 m
+    # outer one: on the shortest edge (0.55 m) it vanishes at t = 0.55 sqrt(3) / 2 = 0.48 m; such
+    # plies end square (overlapping their neighbours near the axes), counted and warned about
     mesh = sphere[0]
     assert mesh.edge_lengths.min() * np.sqrt(3) / 2 < 0.5
-    with pytest.raises(InputError, match=r"wall_thickness=0.5 m is too large for the wall of box \d+ on edge"):
-        fabricate(mesh, wall_height=0.1, wall_thickness=0.5)
+    with pytest.warns(GeometryWarning, match=r"wall ply ends are square.*wall_thickness=0.5 m"):
+        fab = fabricate(mesh, wall_height=0.1, wall_thickness=0.5)
+    assert fab.summary()["counts"]["wall_square_ends"] == int(fab.parts.plies.square.sum()) > 0
+    # no ply folds: its inner outline runs the way its outer one does, with a positive area
+    pl = fab.parts.plies
+
+    def signed(uv):
+        return 0.5 * np.sum(uv[..., 0] * np.roll(uv[..., 1], -1, axis=-1) - np.roll(uv[..., 0], -1, axis=-1) * uv[..., 1], axis=-1)
+
+    assert np.all(signed(pl.uv) * signed(pl.inner_uv) > 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GeometryWarning)
+        assert fabricate(mesh, wall_height=0.1).summary()["counts"]["wall_square_ends"] == 0
 
 
 def test_sharp_box_corners_get_butt_joints():

@@ -235,8 +235,9 @@ def test_masses_reconciled_in_one_table(doc):
     fab = run.outputs["fabricate"]
     p = fab.parts
     # the bill from the parts' own volumes (net of holes) and their materials' densities
-    expect = {kind: float(np.sum(getattr(p, kind).volume)) * p.materials[key].density
-              for kind, key in (("panels", "panel"), ("walls", "wall"), ("joints", "joint"))}
+    expect = {kind: float(np.sum(getattr(p, attr).volume)) * p.materials[key].density  # walls: the plies
+              for kind, attr, key in (("panels", "panels", "panel"), ("walls", "plies", "wall"),
+                                      ("joints", "joints", "joint"))}
     bill = sum(expect.values())
     rows = {r[0]: float(r[1].replace(",", "")) for r in _table(parse(out / "report.html"), "masses")[1:]}
     # printed to 4 significant digits: half a unit of the 4th digit, relative

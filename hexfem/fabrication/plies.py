@@ -20,8 +20,9 @@ each ply lies on its own box's side of it:
   wall's plane, the arriving one stops on the first one's inner face (its outer face then
   ends short of the axis, by t_w / sin of the corner angle); where that eats the arriving ply
   (a sliver corner whose node axis leans far along the wall) the other one runs through, and
-  where both ways fail, both plies of the corner end square to their walls and overlap near
-  the axis (``WallPlies.square``, counted in the fabrication's summary);
+  where a ply still folds (both ways, or a mitre on a steeply leaning axis), both plies of each
+  of its corners end square to their walls and overlap near the axis (``WallPlies.square``,
+  counted in the fabrication's summary);
 * **bottom**: square to the wall plane.
 
 Each of the six faces is planar by construction: the ply is a hexahedron (a prismatoid between
@@ -235,10 +236,10 @@ def build_plies(mesh: PolyMesh, walls: dict, face_normals: np.ndarray, *, thickn
         bad = (np.sign(a_in) != np.sign(a_out)) | (runs <= 0)
         return outer, inner, butt_i, butt_j, bad
 
-    def corners_of(bad, butt_i, butt_j):
-        """(P, 2) the ends at the box corners (face, vertex) where a failing ply has a butt joint."""
-        failed = {(int(f[k]), int(vi[k])) for k in np.flatnonzero(bad & butt_i)}
-        failed |= {(int(f[k]), int(vj[k])) for k in np.flatnonzero(bad & butt_j)}
+    def corners_of(bad, at_i, at_j):
+        """(P, 2) the ends at the box corners (face, vertex) where a failing ply has an end in the masks."""
+        failed = {(int(f[k]), int(vi[k])) for k in np.flatnonzero(bad & at_i)}
+        failed |= {(int(f[k]), int(vj[k])) for k in np.flatnonzero(bad & at_j)}
         return np.array([[(int(ff), int(a)) in failed, (int(ff), int(b)) in failed]
                          for ff, a, b in zip(f, vi, vj)], bool).reshape(-1, 2)
 
@@ -251,7 +252,8 @@ def build_plies(mesh: PolyMesh, walls: dict, face_normals: np.ndarray, *, thickn
     square = none
     if swap.any():
         corners, inner, butt_i, butt_j, bad = solve(swap, none)
-        square = corners_of(bad, butt_i, butt_j)
+    if bad.any():  # any end of a still folding ply: square (its corners' other plies too)
+        square = corners_of(bad, True, True)
         if square.any():
             corners, inner, butt_i, butt_j, bad = solve(swap & ~square, square)
     origin, x, y = walls["origin"][e], walls["x_axis"][e], walls["y_axis"][e]

@@ -447,6 +447,15 @@ def fabricate(
     drop_pilot += clash
     wall_holes = Holes.concat([bolts, pilots])
     plies = build_plies(mesh, walls, nf, thickness=wall_thickness)
+    if plies["square"].any():
+        k = int(np.flatnonzero(plies["square"].any(axis=1))[0])
+        warnings.warn(
+            f"{int(plies['square'].sum())} wall ply ends are square, overlapping the other ply of their box "
+            f"corner near the axis (e.g. box {int(plies['face'][k])} on edge {int(plies['edge'][k])}): a mitre "
+            f"or butt joint would fold the ply there (a sharp corner, a steeply leaning axis or "
+            f"wall_thickness={wall_thickness!r} m too thick for the wall)",
+            GeometryWarning, stacklevel=caller_stacklevel(),
+        )
     p_holes, keep = ply_holes(plies, wall_holes)
     drop_pilot += int((~keep & (wall_holes.kind == "pilot")).sum())
     drop_wall_bolt = int((~keep & (wall_holes.kind == "bolt")).sum())
