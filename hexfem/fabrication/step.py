@@ -1,4 +1,4 @@
-"""STEP assembly of the parts through gmsh's OpenCASCADE kernel, built without booleans."""
+"""STEP assembly of the parts through gmsh's OpenCASCADE kernel, built face by face without booleans."""
 
 from __future__ import annotations
 
@@ -17,53 +17,94 @@ __all__ = ["write_step"]
 log = logging.getLogger("hexfem")
 
 
-def _add_polygon_face(occ, pts: np.ndarray, holes=()) -> int:
-    """Plane surface bounded by the polygon ``pts`` with circular holes (centre, normal, r)."""
-    ids = [occ.addPoint(*q) for q in pts]
-    lines = [occ.addLine(ids[i], ids[(i + 1) % len(ids)]) for i in range(len(ids))]
-    loops = [occ.addCurveLoop(lines)]
-    for c, n, r in holes:
-        loops.append(occ.addCurveLoop([occ.addCircle(*c, r, zAxis=list(n))]))
-    return occ.addPlaneSurface(loops)
-
-
-def _extruded(occ, pts: np.ndarray, vector: np.ndarray, holes=()) -> int:
-    """Prism of the polygon ``pts`` (with through holes) extruded by ``vector``; no booleans."""
-    ext = occ.extrude([(2, _add_polygon_face(occ, pts, holes))], *vector)
-    return [t for d, t in ext if d == 3][0]
-
-
 def _occ_panels(occ, fab: Fabrication, holes: bool) -> list[int]:
-    """Panels: the outline on the face plane extruded by the thickness along the normal."""
+    """Panels as B-rep solids built face by face (no booleans): the outline on the face plane,
+    the bevelled top outline, a side face per edge (planar on the exact axes, else a ruled
+    surface); with ``holes`` circular loops on both and a bore square to them."""
     pan = fab.parts.panels
     h = pan.holes
     groups = h.grouped(pan.count)
     out = []
     for f in range(pan.count):
         n = pan.normal[f]
-        circles = [(h.center[i] * MM, n, 0.5 * h.diameter[i] * MM) for i in groups[f]] if holes else ()
-        pts = pan.bottom[pan.offsets[f] : pan.offsets[f + 1]] * MM
-        out.append(_extruded(occ, pts, n * pan.thickness * MM, circles))
+        s = slice(pan.offsets[f], pan.offsets[f + 1])
+        bottom, top = pan.bottom[s] * MM, pan.top[s] * MM
+        k = len(bottom)
+        pb = [occ.addPoint(*q) for q in bottom]
+        pt = [occ.addPoint(*q) for q in top]
+        lb = [occ.addLine(pb[i], pb[(i + 1) % k]) for i in range(k)]
+        lt = [occ.addLine(pt[i], pt[(i + 1) % k]) for i in range(k)]
+        lv = [occ.addLine(pb[i], pt[i]) for i in range(k)]
+        loops_b, loops_t, surfs = [occ.addCurveLoop(lb)], [occ.addCurveLoop(lt)], []
+        sel = groups[f] if holes else np.zeros(0, np.int64)
+        for hh in sel:
+            c, r = h.center[hh] * MM, 0.5 * h.diameter[hh] * MM
+            cb = occ.addCircle(*c, r, zAxis=list(n))
+            ct = occ.addCircle(*(c + pan.thickness * MM * n), r, zAxis=list(n))
+            loops_b.append(occ.addCurveLoop([cb]))
+            loops_t.append(occ.addCurveLoop([ct]))
+            bore = occ.addThruSections([occ.addWire([cb]), occ.addWire([ct])], makeSolid=False, makeRuled=True)
+            surfs += [tag for dim, tag in bore if dim == 2]
+        surfs += [occ.addPlaneSurface(loops_b), occ.addPlaneSurface(loops_t)]
+        sew = bool(sel.size)
+        for i in range(k):
+            j = (i + 1) % k
+            quad = np.array([bottom[i], bottom[j], top[j], top[i]])
+            normal = np.cross(quad[2] - quad[0], quad[3] - quad[1])
+            off = np.abs((quad - quad[0]) @ (normal / np.linalg.norm(normal)))
+            loop = occ.addCurveLoop([lb[i], lv[j], -lt[i], -lv[i]])
+            if off.max() <= 1e-9 * np.linalg.norm(quad[2] - quad[0]):
+                surfs.append(occ.addPlaneSurface([loop]))
+            else:  # twisted along averaged axes: a filling surface through the four edges
+                surfs.append(occ.addSurfaceFilling(loop))
+                sew = True
+        out.append(occ.addVolume([occ.addSurfaceLoop(surfs, sewing=sew)]))
     return out
 
 
+#: The six faces of a ply hexahedron (outer corners 0..3, inner 4..7): outer, inner, top,
+#: end at v_j, bottom, end at v_i.
+_PLY_FACES = ((0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7))
+
+
 def _occ_walls(occ, fab: Fabrication, holes: bool) -> list[int]:
-    """Walls as the flat cut parts: the outline in the wall's best-fit plane, extruded +-t/2."""
-    wal = fab.parts.walls
-    h = wal.holes
-    groups = h.grouped(wal.count)
+    """Wall plies as B-rep hexahedra built face by face (no booleans).
+
+    With ``holes``, every hole is a circular loop on the outer face (on the wall plane) and on
+    the inner face, joined by a ruled bore square to them (pilot holes too, whose screws run
+    obliquely: the DXF sheets give their centres on the outer face).
+    """
+    ply = fab.parts.plies
+    h = ply.holes
+    groups = h.grouped(ply.count)
+    pts_all = ply.points * MM
+    t = ply.thickness * MM
     out = []
-    for e in range(wal.count):
-        n = wal.normal[e]
-        o, x, y = wal.origin[e], wal.x_axis[e], wal.y_axis[e]
-        shift = -0.5 * wal.thickness * n
-        pts = (o + wal.uv[e][:, :1] * x + wal.uv[e][:, 1:] * y + shift) * MM
-        circles = (
-            [((o + h.uv[i, 0] * x + h.uv[i, 1] * y + shift) * MM, n, 0.5 * h.diameter[i] * MM) for i in groups[e]]
-            if holes
-            else ()
-        )
-        out.append(_extruded(occ, pts, n * wal.thickness * MM, circles))
+    for m in range(ply.count):
+        ids = [occ.addPoint(*q) for q in pts_all[m]]
+        lines: dict[tuple[int, int], int] = {}
+
+        def line(a, b):
+            if (b, a) in lines:
+                return -lines[(b, a)]
+            if (a, b) not in lines:
+                lines[(a, b)] = occ.addLine(ids[a], ids[b])
+            return lines[(a, b)]
+
+        loops = [[occ.addCurveLoop([line(f[k], f[(k + 1) % 4]) for k in range(4)])] for f in _PLY_FACES]
+        surfs = []
+        sel = groups[m] if holes else np.zeros(0, np.int64)
+        n = ply.normal[m]
+        for hh in sel:
+            c, r = h.center[hh] * MM, 0.5 * h.diameter[hh] * MM
+            co = occ.addCircle(*c, r, zAxis=list(n))
+            ci = occ.addCircle(*(c + t * n), r, zAxis=list(n))
+            loops[0].append(occ.addCurveLoop([co]))
+            loops[1].append(occ.addCurveLoop([ci]))
+            bore = occ.addThruSections([occ.addWire([co]), occ.addWire([ci])], makeSolid=False, makeRuled=True)
+            surfs += [tag for dim, tag in bore if dim == 2]
+        surfs += [occ.addPlaneSurface(lp) for lp in loops]
+        out.append(occ.addVolume([occ.addSurfaceLoop(surfs, sewing=bool(sel.size))]))
     return out
 
 
@@ -152,7 +193,8 @@ def write_step(fab: Fabrication, path: str | Path, *, holes: bool = False) -> di
     Returns
     -------
     dict
-        ``joint_volumes_m3`` (OpenCASCADE volumes of the joint solids) and ``timings_s``.
+        ``joint_volumes_m3`` and ``ply_volumes_m3`` (OpenCASCADE volumes of the joint and wall
+        ply solids) and ``timings_s``.
     """
     from ..gmsh_session import gmsh_session
 
@@ -167,10 +209,11 @@ def write_step(fab: Fabrication, path: str | Path, *, holes: bool = False) -> di
         occ.synchronize()
         timings["step_build_s"] = time.perf_counter() - t0
         volumes = np.array([occ.getMass(3, v) for v in joints]) / MM**3
+        ply_volumes = np.array([occ.getMass(3, v) for v in walls]) / MM**3
         t0 = time.perf_counter()
         with _quiet_stdout():
             gmsh.write(str(path))
         timings["step_write_s"] = time.perf_counter() - t0
     # the file's name only: the folder may be the temporary one of an atomic output
-    log.info("STEP: %d panels, %d walls, %d joints -> %s", len(panels), len(walls), len(joints), path.name)
-    return {"joint_volumes_m3": volumes, "timings_s": timings}
+    log.info("STEP: %d panels, %d wall plies, %d joints -> %s", len(panels), len(walls), len(joints), path.name)
+    return {"joint_volumes_m3": volumes, "ply_volumes_m3": ply_volumes, "timings_s": timings}
