@@ -19,11 +19,26 @@ from .measures import QUANTITIES, quantities, representative_size, rim_resolved
 from .singular import SingularSet, singular_set
 from ...validation import caller_stacklevel
 
-__all__ = ["SEQUENCE_RATIO", "DEFAULT_TOL", "VERDICTS", "TargetedAnalysis", "targeted_analysis",
+__all__ = ["BALL_KINDS", "SEQUENCE_RATIO", "DEFAULT_TOL", "VERDICTS", "TargetedAnalysis", "targeted_analysis",
            "default_start_size", "solid_start_size", "sequence_estimates", "verdict"]
 
 log = logging.getLogger("hexfem")
 
+#: Singular points that get a ball whenever they are strong, whatever their stress: the
+#: supports' (ends and corners of supported lines, point supports). They carry the reactions,
+#: and their singular fields hold back the convergence of the whole displacement field.
+#: Measured on the default pavilion's panel boxes (uniform h = 0.05 m background, 6 mm balls of
+#: radius 2 R): balls at its 18 support points raise the compliance by 2.32 % (149k DOFs), at its
+#: 216 axis bottoms by 1.66 % (853k DOFs; their balls reach the feet too), at its 36 re-entrant
+#: corners by -0.07 %, at all 270 by 2.37 %: the "creep" of the boxes' largest displacement on
+#: uniform meshes is the feet's singular field.
+BALL_KINDS = ("support-end", "support-corner", "point-support")
+#: Element size throughout the balls around the refined singular points on the first mesh of a
+#: sequence, as a share of the excluded radius R (``rim`` of :func:`hexfem.fem.adapt.refinement_field`).
+#: Measured on the default pavilion's boxes (tol 2 %, max_dofs 400k): R / 4 gave stresses
+#: 247.7 / 228.1 / 217.2 kPa on three meshes (GCI 11 %), R / 8 227.3 / 221.7 / 217.0 kPa at the same
+#: DOFs (89k / 158k / 299k; GCI 6.8 %): the rims' stress is nearer its limit from the first mesh on.
+RIM_BALL = 0.125
 #: Default refinement ratio of a mesh sequence.
 SEQUENCE_RATIO = float(np.sqrt(2.0))
 #: Relative error an analysis without a given mesh size is targeted at (``hexfem analyze``).
@@ -282,10 +297,10 @@ def _balls(res: FemResult, singular: SingularSet, q: dict, *, tol: float) -> tup
     240-degree free notch, lambda 0.62, is strong; a simply supported 90-degree plate corner,
     lambda 1, is not). Hot: the pilot's nodal stress within 1.25 R reaches ``1 - RIM_HOT`` of
     the largest stress outside the discs (only hot rims can decide the stress quantity, and
-    only they count in ``rim_h``), or its displacement ``1 - RIM_HOT`` of the largest (the
-    largest displacement of the pavilion's boxes lies on the free corner where two skirt walls
-    meet, whose singular field holds back its convergence: unrefined, successive meshes
-    differed by 0.06 % and then 0.3 %). The other discs stay excluded without a ball of their
+    only they count in ``rim_h``). The supports' points (:data:`BALL_KINDS`) always: their
+    singular fields, not the points near the largest displacement, hold back the convergence
+    of the displacement (balls at the pavilion's axis bottoms near its largest displacement, the
+    former rule, refined 132 points and left the feet coarse). The other discs stay excluded without a ball of their
     own, so the cost follows what the quantities need, not the number of corners (the n = 36
     pavilion has 345 singular points). A rim that heats up on finer meshes shows as an
     unresolved rim (``rim_h``), which leaves those meshes out of the stress estimate rather than
@@ -296,17 +311,18 @@ def _balls(res: FemResult, singular: SingularSet, q: dict, *, tol: float) -> tup
 
     from scipy.spatial import cKDTree
 
-    pts = singular.points[singular.strong(tol)]
+    strong = singular.strong(tol)
+    pts = singular.points[strong]
     if not len(pts):
         return pts, np.zeros(0)
     vm = von_mises_nodal(res)
     tree = cKDTree(np.asarray(res.points))
     near = tree.query_ball_point(pts, 1.25 * singular.radius + 1e-12)
     peak = np.array([vm[i].max() if len(i) else 0.0 for i in near])
-    u_at = np.linalg.norm(res.displacement, axis=1)[tree.query(pts)[1]]
-    # hot from 1 - RIM_HOT of the largest, lukewarm (a ball between) down to 0.1 below it
+    # hot from 1 - RIM_HOT of the largest, lukewarm (a ball between) down to 0.1 below it; the
+    # supports' points always
     w = np.maximum(hotness(peak / max(q["max_von_mises"], 1e-300), hot=RIM_HOT),
-                   hotness(u_at / max(q["max_displacement"], 1e-300), hot=RIM_HOT))
+                   np.isin(singular.kinds[strong], BALL_KINDS).astype(float))
     return pts[w > 0], w[w > 0]
 
 
@@ -535,7 +551,7 @@ def targeted_analysis(
         balls, weights = _balls(res, singular, q, tol=stress_tol)
         field_ref = refinement_field(
             res, tol=stress_tol, stress=q["max_von_mises"], singular_points=balls, singular_weights=weights,
-            radius=singular.radius, h_max=h0, ahead=ratio**2,
+            radius=singular.radius, h_max=h0, ahead=ratio**2, rim=RIM_BALL,
         )
         pilot["balls"] = int(len(balls))
         log.info("accuracy: pilot h = %.4g m, %d DOFs; %d of %d singular points refined (strong and hot); "
@@ -558,7 +574,7 @@ def targeted_analysis(
             more, weights = _balls(res, singular, q, tol=stress_tol)
             field_ref = field_ref.union(refinement_field(
                 res, tol=stress_tol, stress=q["max_von_mises"], singular_points=more, singular_weights=weights,
-                radius=singular.radius, h_max=h0, ahead=ratio**2,
+                radius=singular.radius, h_max=h0, ahead=ratio**2, rim=RIM_BALL,
             ))
             pilot["balls"] = int(len(np.unique(np.concatenate([balls, more]).round(9), axis=0)))
             log.info("accuracy: adaptive pass %d, %d DOFs: size field %s", k + 1, res.dofs, field_ref.summary())
