@@ -516,15 +516,21 @@ def targeted_analysis(
                      f"singular point, lambda = {lam.min():.3g}; the element's order is "
                      f"{THEORETICAL_ORDER[(choice.model, choice.order)]['max_displacement']:g})")
 
-    def fit(make, what):
-        """Mesh with ``make(scale)``; coarsen (scale > 1) until three levels fit within max_dofs."""
+    def fit(make, what, dofs_at_1=None):
+        """Mesh with ``make(scale)``; coarsen (scale > 1) until three levels fit within max_dofs.
+
+        ``dofs_at_1``: the DOFs of ``make(1)`` when already counted (not meshed again).
+        """
         scale, meshed = 1.0, None
         for _ in range(4):
-            try:
-                meshed = _mesh(choice, structure, **make(scale), max_dofs=max_dofs)
-                dofs = meshed[1]
-            except _OverBudget as over:
-                meshed, dofs = None, over.dofs
+            if dofs_at_1 is not None and scale == 1.0:
+                dofs = int(dofs_at_1)
+            else:
+                try:
+                    meshed = _mesh(choice, structure, **make(scale), max_dofs=max_dofs)
+                    dofs = meshed[1]
+                except _OverBudget as over:
+                    meshed, dofs = None, over.dofs
             need = dofs * ratio**4 / max_dofs  # the third mesh of the sequence
             if need <= 1.0:
                 break
@@ -556,13 +562,15 @@ def targeted_analysis(
         pilot["balls"] = int(len(balls))
         log.info("accuracy: pilot h = %.4g m, %d DOFs; %d of %d singular points refined (strong and hot); "
                  "size field %s", h0, res.dofs, len(balls), len(singular.points), field_ref.summary())
+        skipped_dofs = None
         for k in range(1, int(passes)):
             # the indicator again on the graded mesh: features smaller than the uniform pilot's
             # elements (boundary layers, rims that heat up) get their seeds; the sequence then
             # scales the union of the fields, so that it stays self-similar
             try:
                 meshed = _mesh(choice, structure, h=h0, size_field=field_ref, max_dofs=max_dofs / ratio**4)
-            except _OverBudget:
+            except _OverBudget as over:
+                skipped_dofs = over.dofs  # the graded field's first mesh, counted: fit() needs no mesh again
                 notes.append(f"adaptive pass {k + 1} skipped: its mesh would leave no room for three meshes "
                              f"within max_dofs={max_dofs}")
                 break
@@ -578,7 +586,8 @@ def targeted_analysis(
             ))
             pilot["balls"] = int(len(np.unique(np.concatenate([balls, more]).round(9), axis=0)))
             log.info("accuracy: adaptive pass %d, %d DOFs: size field %s", k + 1, res.dofs, field_ref.summary())
-        s0, first = fit(lambda c: {"h": h0 * c, "size_field": field_ref.scaled(c)}, "the graded first mesh")
+        s0, first = fit(lambda c: {"h": h0 * c, "size_field": field_ref.scaled(c)}, "the graded first mesh",
+                        dofs_at_1=skipped_dofs)
     else:
         s0, first = fit(lambda c: {"h": h0 * c, "size_field": None}, "the first mesh")
     estimates: dict = {}
