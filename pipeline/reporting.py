@@ -16,6 +16,7 @@ from hexfem.report.render import View, render_field, render_mesh
 from hexfem.report.document import Check, Figure, ReportContent, Section, write_report
 from hexfem.report.numbers import format_number as fmt
 
+from hexfem.fem.design import SCREEN_SHIFT
 from hexfem.fem.jointcheck import JointCheck
 
 from .common import versions
@@ -665,8 +666,10 @@ def _buckling_section(run: Run, out: Path, view_size) -> Section | None:
         tables.append((f"screen: every ULS combination on a coarse uniform mesh ({fmt(sc['dofs'])} DOFs, SuperLU)",
                        ("combination", "lambda1 [-]"), tuple((n, fmt(v)) for n, v in sc["load_factors"].items())))
     text = ("Linear buckling: (K + lambda K_G) phi = 0 with K_G from the membrane forces of the combination's linear "
-            "solution; the smallest positive lambda by a shift-invert Lanczos solve (scipy eigsh, generalised mode about "
-            "0, every step one solve with the static factorisation), each pair checked by its residual. "
+            "solution; the smallest positive lambda by a shift-invert Lanczos solve (scipy eigsh), each pair checked by "
+            "its residual: about 0 with the static factorisation, or - after a screen - about a shift sigma of "
+            f"{fmt(100 * SCREEN_SHIFT)} % of the screened lambda1, where a Cholesky factorisation of K + sigma K_G "
+            "succeeding proves (Sylvester's law of inertia) that no load factor lies in (0, sigma). "
             f"The check asks lambda1 >= {fmt(b['limit'])}: a linear bifurcation analysis ignores imperfections and "
             "nonlinearity, which bring the real buckling load of doubly curved compression shells down to a "
             "fraction of the linear one (knock-down factors of 0.2 ... 0.5 are usual for imperfection-sensitive "

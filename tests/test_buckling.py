@@ -130,3 +130,53 @@ def test_positive_factor_found_when_the_reversed_load_buckles_first():
     D = E * t**3 / (12 * (1 - nu**2))
     assert bk.info["negative_load_factors"][0] == pytest.approx(-4 * np.pi**2 * D / 9, rel=0.02)
     assert bk.load_factors[0] == pytest.approx(np.pi**2 * D * 26**2 / 15, rel=0.05)
+
+
+def _ss_square(n=16):
+    """The SS square of [TG] 9.2 under N_x = -1 N/m: its model, supports, load set and N_cr."""
+    E, nu, t, a = 10e9, 0.3, 0.01, 1.0
+    mesh = square(a)
+    st = Structure.panels(mesh, thickness=t, material=Material("m", E, nu, 500.0, 1e7))
+    sup = [parse_support(mesh, s) for s in ("x=0:uz,rx,ux", f"x={a}:uz,rx", "y=0:uz,ry", f"y={a}:uz,ry",
+                                            "0:uy", "1:uy")]
+    y = np.linspace(0, a, n + 1)
+    specs = _edge_load(np.c_[np.full(n + 1, a), y, np.zeros(n + 1)], _trapezoid(n) * a, (-1.0, 0.0, 0.0))
+    D = E * t**3 / (12 * (1 - nu**2))
+    return st, sup, _one(specs), structured_square(a, n), 4 * np.pi**2 * D / a**2
+
+
+@pytest.mark.parametrize("solver", ["pardiso", "splu"])
+@pytest.mark.parametrize("share", [0.8, 1.5, 3.0, 10.0])
+def test_shifted_solve_finds_the_same_load_factors(solver, share):
+    # sigma below lambda_1 (0.8): the shifted solve; above it (1.5: refused once, then 0.75;
+    # 3.0: refused at 3 and 1.5, then 0.75; 10: refused SHIFT_TRIES times, then about 0) - the same three
+    # smallest positive factors either way, those of [TG] 9.2 (k = 4, 6.25, 100/9)
+    from hexfem.fem.buckling import SHIFT_TRIES
+
+    st, sup, ls, surf, N_cr = _ss_square()
+    plain = solve_load_set(st, sup, ls, surface=surf, buckling_modes=3, solver=solver).buckling["c"]
+    mode = plain.modes[0]
+    shifted = solve_load_set(st, sup, ls, surface=surf, buckling_modes=3, solver=solver,
+                             buckling_estimates={"c": (share * N_cr, surf.nodes, mode)}).buckling["c"]
+    np.testing.assert_allclose(shifted.load_factors, plain.load_factors, rtol=1e-7)
+    np.testing.assert_allclose(shifted.load_factors / N_cr, [1.0, 6.25 / 4, 100 / 9 / 4], rtol=0.06)
+    assert shifted.residuals.max() < 1e-6
+    # the same mode (up to sign), scaled to a largest translation of 1
+    assert min(np.abs(shifted.modes[0] - mode).max(), np.abs(shifted.modes[0] + mode).max()) < 1e-5
+    halvings = int(np.ceil(np.log2(share * N_cr / plain.load_factors[0]))) if share > 1 else 0
+    if halvings < SHIFT_TRIES:
+        assert shifted.info["shift"] == pytest.approx(share * N_cr * 0.5**halvings)
+        assert shifted.info["shift"] < shifted.load_factors[0]
+        assert len(shifted.info["shifts_refused"]) == halvings
+        assert "shift-invert at sigma" in shifted.to_dict()["method"]
+    else:  # every shift refused: solved about 0
+        assert "shift" not in shifted.info
+        assert "about 0" not in shifted.to_dict()["method"] and "at 0" in shifted.to_dict()["method"]
+
+
+def test_shift_must_be_a_load_factor():
+    from hexfem.errors import InputError
+
+    st, sup, ls, surf, N_cr = _ss_square(8)
+    with pytest.raises(InputError, match="shift=-1.0 must be a finite load factor >= 0"):
+        solve_load_set(st, sup, ls, surface=surf, buckling_modes=1, buckling_estimates={"c": (-1.0, None, None)})

@@ -23,6 +23,17 @@ magnitude, either sign: they converge fast, away from the cluster mu ~ 0 of the 
 the positive ones are kept (negative lambda: buckling under the reversed load), and every
 load factor not computed has |lambda| at least the largest computed (a lower bound when none
 is positive). Each pair is checked by its residual |K phi + lambda K_G phi| / |K phi|.
+
+With an estimate of lambda_1 (the screen's value on a coarser mesh, :mod:`hexfem.fem.design`),
+the solve shifts to sigma below it: K + sigma K_G is factorised once more, and a Cholesky
+factorisation that succeeds (no negative pivot) proves by Sylvester's law of inertia that no
+load factor lies in (0, sigma) - the pencil K + lambda K_G is positive definite for
+0 <= lambda < lambda_1. Lanczos on (K + sigma K_G)^-1 K (scipy's ``mode='buckling'``) then
+finds the load factors nearest above sigma, which are the smallest positive ones, amplified
+as lambda / (lambda - sigma): measured on the default pavilion's boxes (35k DOFs, near-double
+lowest pair 263.5 / 266.9) 21 solves at sigma = 0.85 lambda_1 against 93 about 0. A shift at
+or above lambda_1 is found by the factorisation (not positive definite) and halved, up to
+:data:`SHIFT_TRIES` times, then the solve falls back to sigma = 0.
 """
 
 from __future__ import annotations
@@ -36,12 +47,14 @@ import scipy.sparse as sp
 
 from ..errors import ConvergenceError, InputError
 
-__all__ = ["BucklingResult", "geometric_stiffness", "linear_buckling", "RESIDUAL_LIMIT"]
+__all__ = ["BucklingResult", "geometric_stiffness", "linear_buckling", "RESIDUAL_LIMIT", "SHIFT_TRIES"]
 
 log = logging.getLogger("hexfem")
 
 #: Largest accepted relative residual |K phi + lambda K_G phi| / |K phi| of a buckling pair.
 RESIDUAL_LIMIT = 1e-6
+#: Shifts tried (each half the last) before a shifted solve falls back to sigma = 0.
+SHIFT_TRIES = 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,8 +107,15 @@ class BucklingResult:
             "iterations": int(self.iterations),
             "modes_asked": int(self.asked),
             "time_s": float(self.time_s),
-            "method": "eigsh (ARPACK Lanczos), generalised mode, shift-invert at 0 with the factorisation of K",
+            "method": _method(self.info.get("shift")),
         } | dict(self.info)
+
+
+def _method(shift) -> str:
+    if shift:
+        return (f"eigsh (ARPACK Lanczos), buckling mode, shift-invert at sigma = {shift:.6g} with a Cholesky "
+                "factorisation of K + sigma K_G (positive definite: no load factor in (0, sigma))")
+    return "eigsh (ARPACK Lanczos), generalised mode, shift-invert at 0 with the factorisation of K"
 
 
 def _element_geometric(op, membrane: np.ndarray) -> np.ndarray:
@@ -130,7 +150,8 @@ def geometric_stiffness(op, u: np.ndarray) -> sp.csr_matrix:
 
 
 def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, name: str = "",
-                    tol: float = 1e-8, maxiter: int | None = None) -> BucklingResult:
+                    tol: float = 1e-8, maxiter: int | None = None, shift: float | None = None,
+                    v0: np.ndarray | None = None) -> BucklingResult:
     """The ``k`` smallest positive buckling load factors of the state ``u``.
 
     Parameters
@@ -147,6 +168,11 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
         Load factors wanted.
     tol, maxiter
         ARPACK's relative accuracy of the eigenvalues and its iteration limit.
+    shift : float, optional
+        An estimate below lambda_1 (e.g. a share of a coarser mesh's lambda_1): the solve
+        shifts there (module notes); None or 0: about 0 with ``factor``.
+    v0 : (free DOFs,), optional
+        Lanczos start vector (e.g. a coarser mesh's mode); default random (seed 0).
 
     Raises
     ------
@@ -168,11 +194,21 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
     if gnorm == 0.0:
         return BucklingResult(name, np.zeros(0), np.zeros((0, op.n_nodes, 3)), np.zeros(0), True, 0, 0.0, k,
                               {"note": "no membrane force: nothing can buckle"})
+    if v0 is None:
+        v0 = np.random.default_rng(0).standard_normal(n)
+    v0 = np.asarray(v0, dtype=float)
+    if v0.shape != (n,) or not np.any(v0):
+        raise InputError(f"buckling start vector of shape {v0.shape} must be a non-zero vector of the {n} free DOFs")
+    if shift is not None and not (np.isfinite(shift) and shift >= 0):
+        raise InputError(f"buckling shift={shift!r} must be a finite load factor >= 0 (an estimate below lambda_1)")
+    if shift:
+        shifted = _shifted(K, KG, factor, float(shift), k=k, name=name, tol=tol, maxiter=maxiter, v0=v0)
+        if shifted is not None:
+            lam, phi, iterations, info = shifted
+            return _finish(op, K, KG, free, lam, phi, iterations, t0, k, name, info)
     start = factor.solves
     Minv = LinearOperator((n, n), matvec=factor.solve, dtype=float)
     A = -KG
-    rng = np.random.default_rng(0)
-    v0 = rng.standard_normal(n)
 
     def run(which, m, limit):
         return eigsh(A, k=m, M=K, Minv=Minv, which=which, tol=tol, ncv=min(n, max(2 * m + 1, 20)),
@@ -209,6 +245,76 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
     keep = keep[np.argsort(-mu[keep])][:k]
     mu, phi = mu[keep], phi[:, keep]
     lam = 1.0 / mu
+    return _finish(op, K, KG, free, lam, phi, iterations, t0, k, name, {
+        "positive_found": int(len(lam)), "free_dofs": int(n), "computed": int(m),
+        "negative_load_factors": [float(v) for v in negative],
+        "lower_bound": bound,
+        "notes": notes,
+    })
+
+
+def _shifted(K, KG, factor, sigma, *, k, name, tol, maxiter, v0):
+    """(lambda, phi, solves, info) of the shift-invert solve at sigma below lambda_1, or None.
+
+    None when no shift of the :data:`SHIFT_TRIES` tried (sigma, sigma / 2, ...) gives a
+    positive definite K + sigma K_G with a known inertia (the caller then solves about 0).
+    """
+    from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigsh
+
+    from ..errors import SingularSystemError
+    from .multiload import factorize
+
+    n = K.shape[0]
+    tried = []
+    for _ in range(SHIFT_TRIES):
+        try:
+            shifted = factorize((K + sigma * KG).tocsr(), solver=factor.name)
+        except SingularSystemError:  # not positive definite: lambda_1 <= sigma
+            shifted = None
+        if shifted is not None and shifted.negative != 0:  # SuperLU: inertia counted (or unknown: -1)
+            negative = shifted.negative
+            shifted.free()
+            shifted = None
+            if negative < 0:
+                tried.append(sigma)
+                log.info("buckling %s: the inertia of K + %.4g K_G is unknown; solving about 0", name, sigma)
+                return None
+        if shifted is not None:
+            break
+        tried.append(sigma)
+        sigma *= 0.5
+    else:
+        log.info("buckling %s: K + sigma K_G is not positive definite at sigma = %s; solving about 0", name,
+                 ", ".join(f"{v:.4g}" for v in tried))
+        return None
+    try:
+        op_inv = LinearOperator((n, n), matvec=shifted.solve, dtype=float)
+        try:
+            lam, phi = eigsh(K, k=k, M=-KG, sigma=sigma, mode="buckling", OPinv=op_inv, which="LM", tol=tol,
+                             ncv=min(n, max(2 * k + 1, 20)), maxiter=maxiter or max(1000, n), v0=v0)
+        except ArpackNoConvergence as exc:
+            raise ConvergenceError(
+                f"buckling of {name!r}: ARPACK did not converge about sigma = {sigma:.4g} "
+                f"({len(exc.eigenvalues)} of {k} load factors after {shifted.solves} solves); ask for fewer modes"
+            ) from None
+        solves = shifted.solves
+        time_factor = shifted.time_s
+    finally:
+        shifted.free()
+    order = np.argsort(lam)
+    lam, phi = lam[order], phi[:, order]
+    if np.any(lam <= sigma):  # the certificate says there is none: the solve went wrong
+        raise ConvergenceError(f"buckling of {name!r}: load factor {float(lam.min()):.6g} found below the shift "
+                               f"{sigma:.6g}, where the positive definite K + sigma K_G admits none")
+    info = {"positive_found": int(len(lam)), "free_dofs": int(n), "computed": int(k),
+            "negative_load_factors": [],  # not sought: the shifted solve finds the smallest positive ones
+            "lower_bound": float(lam.max()), "shift": sigma, "shifts_refused": tried,
+            "shift_factorize_s": float(time_factor), "notes": []}
+    return lam, phi, solves, info
+
+
+def _finish(op, K, KG, free, lam, phi, iterations, t0, k, name, info) -> BucklingResult:
+    """Residual check, mode shapes and the result of the load factors ``lam`` (ascending) and their vectors."""
     Kphi = K @ phi
     res = np.linalg.norm(Kphi + (KG @ phi) * lam[None, :], axis=0) / np.maximum(np.linalg.norm(Kphi, axis=0), 1e-300)
     elapsed = time.perf_counter() - t0
@@ -221,11 +327,7 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
     modes = full.reshape(op.n_nodes, 6, -1)[:, :3].transpose(2, 0, 1)
     mag = np.linalg.norm(modes, axis=2).max(axis=1)
     modes = modes / np.maximum(mag, 1e-300)[:, None, None]
-    log.info("buckling %s: load factors %s (%d solves, %.2f s)", name,
-             ", ".join(f"{v:.4g}" for v in lam), iterations, elapsed)
-    return BucklingResult(name, lam, modes, res, True, iterations, elapsed, k, {
-        "positive_found": int(len(lam)), "free_dofs": int(n), "computed": int(m),
-        "negative_load_factors": [float(v) for v in negative],
-        "lower_bound": bound,
-        "notes": notes,
-    })
+    log.info("buckling %s: load factors %s (%d solves%s, %.2f s)", name,
+             ", ".join(f"{v:.4g}" for v in lam), iterations,
+             f" about {info['shift']:.4g}" if info.get("shift") else "", elapsed)
+    return BucklingResult(name, lam, modes, res, True, iterations, elapsed, k, info)

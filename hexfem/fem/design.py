@@ -5,7 +5,9 @@
 design stresses on the quantity that converges (:mod:`hexfem.fem.checks`) and the linear
 buckling load factors (:mod:`hexfem.fem.buckling`). With several ULS combinations and a large
 mesh, every ULS combination is first screened on a coarse uniform mesh (SuperLU, one mode) and
-only the governing one (and any within 10 % of it) is solved on the analysed mesh.
+only the governing one (and any within 10 % of it) is solved on the analysed mesh, shifted to
+:data:`SCREEN_SHIFT` of its screened load factor and started from its screened mode (a
+Cholesky factorisation of K + sigma K_G certifies that no load factor lies below the shift).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from .loading import LoadCase, from_loads
 from .problem import Loads
 from .reactions import group_reactions, support_groups
 
-__all__ = ["BUCKLING_LIMIT", "SCREEN_MARGIN", "check_load_set", "single_load_set", "driver_combination",
+__all__ = ["BUCKLING_LIMIT", "SCREEN_MARGIN", "SCREEN_SHIFT", "check_load_set", "single_load_set", "driver_combination",
            "design_fields_of"]
 
 log = logging.getLogger("hexfem")
@@ -37,6 +39,13 @@ BUCKLING_LIMIT = 3.0
 #: Combinations whose screened load factor is within this share of the smallest are solved on
 #: the analysed mesh too.
 SCREEN_MARGIN = 0.10
+#: The analysed mesh's buckling solve shifts to this share of the screen's lambda_1 (and starts
+#: from the screen's mode): the screen's coarser mesh is stiffer, so its lambda_1 lies above the
+#: analysed mesh's by the discretisation error - measured on the default pavilion's boxes
+#: (screen 37k, analysed 297k DOFs): 256.2 -> 251.5, 237.0 -> 211.9, 247.7 -> 221.1 (ratios
+#: 0.98, 0.89, 0.89). A shift above lambda_1 costs one refused factorisation, never a wrong
+#: factor (:mod:`hexfem.fem.buckling`: the shifted matrix must be positive definite).
+SCREEN_SHIFT = 0.8
 
 
 def _as_case(loads, name: str = "loads") -> LoadCase:
@@ -84,7 +93,10 @@ def _screen(structure, supports, load_set, *, mesh_size):
 
     surface = mesh_parts(structure.mesh, mesh_size=mesh_size)
     out = solve_load_set(structure, supports, load_set, surface=surface, solver="splu", buckling_modes=1)
-    return {n: b.governing for n, b in out.buckling.items()}, int(6 * surface.n_nodes)
+    # a shift and a start for the analysed mesh where a positive load factor was found
+    estimates = {n: (SCREEN_SHIFT * b.governing, surface.nodes, b.modes[0])
+                 for n, b in out.buckling.items() if len(b.load_factors)}
+    return {n: b.governing for n, b in out.buckling.items()}, int(6 * surface.n_nodes), estimates
 
 
 def check_load_set(
@@ -143,14 +155,14 @@ def check_load_set(
                          "use model 'shell'")
     t0 = time.perf_counter()
     uls = [c.name for c in load_set.of("uls")]
-    screen, screen_dofs = {}, 0
+    screen, screen_dofs, estimates = {}, 0, None
     chosen = []
     if buckling_modes:
         if buckling_combinations is not None:
             chosen = list(buckling_combinations)
         elif len(uls) > 1:
             h = screen_mesh_size or default_start_size(structure)
-            screen, screen_dofs = _screen(structure, supports, load_set, mesh_size=h)
+            screen, screen_dofs, estimates = _screen(structure, supports, load_set, mesh_size=h)
             if screen_dofs * 4 >= result.dofs:  # the screen is no cheaper: every ULS combination
                 chosen = list(uls)
             else:
@@ -160,7 +172,8 @@ def check_load_set(
             chosen = list(uls)
     multi = solve_load_set(structure, supports, load_set, surface=surface_of(result, structure),
                            solver=solver if solver in ("pardiso", "splu") else "auto",
-                           buckling_modes=int(buckling_modes), buckling_combinations=chosen if buckling_modes else None)
+                           buckling_modes=int(buckling_modes), buckling_combinations=chosen if buckling_modes else None,
+                           buckling_estimates=estimates)
     groups = support_groups(result.points, result.cells, supports, mesh=structure.mesh)
     pts = load_set.point_loads()
     if len(pts):

@@ -73,6 +73,11 @@ class Factor:
         self.n = K.shape[0]
         self.solves = 0
 
+    @property
+    def negative(self) -> int:
+        """Negative pivots of the factorisation (0 for a positive definite K, -1 when unknown)."""
+        return int(self._factor.negative)
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         """K^-1 b for b of shape (n,) or (n, k)."""
         b = np.asarray(b, dtype=float)
@@ -103,6 +108,17 @@ def surface_of(result: FemResult, structure: Structure) -> SurfaceMesh:
     h = float(np.sqrt(structure.mesh.face_areas.sum() / max(len(result.cells["quad"]), 1)))
     return SurfaceMesh(nodes, np.asarray(result.cells["quad"]), np.asarray(result.cell_data["part"]), "quad",
                        vertex_node, h)
+
+
+def _start_vector(nodes: np.ndarray, points: np.ndarray, mode: np.ndarray, free: np.ndarray) -> np.ndarray | None:
+    """A mode of another mesh (translations at ``points``) on ``nodes``' free DOFs, from the nearest point."""
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(np.asarray(points, float)).query(nodes)[1]
+    v = np.zeros((len(nodes), 6))
+    v[:, :3] = np.asarray(mode, float)[near]
+    v = v.ravel()[free]
+    return v if np.any(v) else None
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,6 +197,7 @@ def solve_load_set(
     solver: str = "auto",
     buckling_modes: int = 0,
     buckling_combinations=None,
+    buckling_estimates: dict | None = None,
     shear_factor: float = 5.0 / 6.0,
     drilling: float = 1e-2,
 ) -> LoadSetResult:
@@ -200,6 +217,10 @@ def solve_load_set(
         Smallest positive buckling load factors to find per ULS combination (0: none).
     buckling_combinations : sequence of str, optional
         Which ULS combinations to run the buckling analysis for (default: every one).
+    buckling_estimates : dict, optional
+        By combination, ``(shift, points, mode)``: a load factor below lambda_1 to shift the
+        solve to and a mode of another mesh ((k, 3) points, (k, 3) translations; or None) to
+        start Lanczos from, taken at the nearest point (:func:`hexfem.fem.buckling.linear_buckling`).
 
     Returns
     -------
@@ -270,7 +291,13 @@ def solve_load_set(
             tb = time.perf_counter()
             for name in wanted:
                 u = U @ A[:, names.index(name)]
-                buckling[name] = linear_buckling(op, u, free, factor, k=int(buckling_modes), name=name)
+                shift, v0 = None, None
+                if buckling_estimates and name in buckling_estimates:
+                    shift, points, mode = buckling_estimates[name]
+                    if mode is not None:
+                        v0 = _start_vector(nodes, points, mode, free)
+                buckling[name] = linear_buckling(op, u, free, factor, k=int(buckling_modes), name=name, shift=shift,
+                                                 v0=v0)
             timings["buckling"] = time.perf_counter() - tb
         solves = factor.solves
     finally:
