@@ -304,6 +304,9 @@ def solve_load_set(
         factor.free()
     t0 = time.perf_counter()
     A = load_set.matrix()
+    # stresses are linear in u: every case's once, each combination their factored sum
+    per_case = [op.surface_stresses(U[:, j]) for j in range(len(cases))]
+    stacked = {key: np.stack([st[key] for st in per_case]) for key in per_case[0]} if per_case else {}
     results = {}
     info = {"name": factor.name, "factorizations": 1, "rhs": len(cases), "solves": solves,
             "backward_error": worst, "residuals": dict(zip(load_set.case_names, map(float, rel))),
@@ -315,7 +318,7 @@ def solve_load_set(
         applied = sum(a[i] * totals[c.name] for i, c in enumerate(cases))
         lin = LinearSolve(u[free], factor.name, float(max(rel)), int(max(steps)), True, timings["solve"],
                           {"backward_error": worst})
-        st = op.surface_stresses(u)
+        st = {key: np.tensordot(a, v, axes=1) for key, v in stacked.items()}
         res = _assemble_result(op, st, u.reshape(-1, 6), r, np.asarray(applied, float), lin,
                                {"assemble": timings["assemble"], "solve": timings["solve"]}, time.perf_counter())
         for key in ("stress_top_pa", "stress_bottom_pa", "principal_top_pa", "principal_bottom_pa"):

@@ -39,53 +39,93 @@ def patch_recovery(
     pair_part : (K,) its part
     recovered : (K, c)
     """
-    T, k = conn.shape
-    P = len(nodes)
-    key = part[:, None].astype(np.int64) * P + conn
-    uk, inv = np.unique(key.ravel(), return_inverse=True)
-    inv = inv.reshape(T, k)
-    K = len(uk)
-    A = sp.csr_matrix((np.ones(T * k), (inv.ravel(), np.repeat(np.arange(T), k))), shape=(K, T))
-    A.data[:] = 1.0
-    # keys on a part boundary: ends of element edges that only one element of the part has
-    a, b = inv.ravel(), np.roll(inv, -1, axis=1).ravel()
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    _, e_inv, e_cnt = np.unique(lo.astype(np.int64) * K + hi, return_inverse=True, return_counts=True)
-    lone = e_cnt[e_inv.ravel()] == 1
-    boundary = np.zeros(K, dtype=bool)
-    boundary[lo[lone]] = True
-    boundary[hi[lone]] = True
-    A2 = A @ (A.T @ A)
-    A2.data[:] = 1.0
-    patch = sp.diags((~boundary).astype(float)) @ A + sp.diags(boundary.astype(float)) @ A2
-    patch = patch.tocoo()
-    kk, tt = patch.row, patch.col
+    values = np.asarray(values, dtype=float)
+    op = _operator(conn, part, frames, nodes, gauss_xyz)
+    T, G = values.shape[:2]
+    out = op.fit @ values.reshape(T * G, -1)
+    return op.node, op.part, out
 
-    pk = uk // P
-    nk = uk % P
-    key_xy = np.einsum("kij,kj->ki", frames[pk][:, :2], nodes[nk])  # (K, 2)
-    g_xy = np.einsum("tij,tgj->tgi", frames[part][:, :2], gauss_xyz)  # (T, G, 2)
-    # length scale per key: mean distance of its patch's Gauss points
-    d = g_xy[tt] - key_xy[kk][:, None, :]  # (pairs, G, 2)
-    G = d.shape[1]
-    dist = np.linalg.norm(d, axis=2).mean(axis=1)
-    scale = np.bincount(kk, weights=dist, minlength=K) / np.maximum(np.bincount(kk, minlength=K), 1)
-    scale = np.where(scale > 0, scale, 1.0)
-    p = np.concatenate([np.ones(d.shape[:2] + (1,)), d / scale[kk][:, None, None]], axis=2)  # (pairs, G, 3)
-    pp = np.einsum("ngi,ngj->nij", p, p).reshape(len(kk), 9)
-    pv = np.einsum("ngi,ngc->nic", p, values[tt]).reshape(len(kk), -1)
-    M, B = _sum_rows(kk, K, pp), _sum_rows(kk, K, pv)
-    M = M.reshape(K, 3, 3)
-    B = B.reshape(K, 3, -1)
-    det = np.linalg.det(M)
-    n_pts = np.bincount(kk, minlength=K) * G
-    ok = det > 1e-10 * n_pts.astype(float) ** 3
-    out = np.zeros((K, values.shape[2]))
-    if np.any(ok):
-        out[ok] = np.linalg.solve(M[ok], B[ok])[:, 0, :]
-    if np.any(~ok):  # degenerate patch: the mean of its Gauss values
-        out[~ok] = B[~ok, 0, :] / M[~ok, 0, 0][:, None]
-    return nk, pk, out
+
+class _Recovery:
+    """The recovery of one mesh as a linear map: recovered (K, c) = fit (K, T G) @ Gauss values (T G, c).
+
+    The least-squares plane through a patch is linear in the values it fits, so the pattern
+    of the patches and their normal equations are the mesh's alone: formed once, they recover
+    any number of fields (the load cases and combinations of one mesh) with one sparse product.
+    """
+
+    def __init__(self, conn, part, frames, nodes, gauss_xyz):
+        T, k = conn.shape
+        P = len(nodes)
+        key = part[:, None].astype(np.int64) * P + conn
+        uk, inv = np.unique(key.ravel(), return_inverse=True)
+        inv = inv.reshape(T, k)
+        K = len(uk)
+        A = sp.csr_matrix((np.ones(T * k), (inv.ravel(), np.repeat(np.arange(T), k))), shape=(K, T))
+        A.data[:] = 1.0
+        # keys on a part boundary: ends of element edges that only one element of the part has
+        a, b = inv.ravel(), np.roll(inv, -1, axis=1).ravel()
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        _, e_inv, e_cnt = np.unique(lo.astype(np.int64) * K + hi, return_inverse=True, return_counts=True)
+        lone = e_cnt[e_inv.ravel()] == 1
+        boundary = np.zeros(K, dtype=bool)
+        boundary[lo[lone]] = True
+        boundary[hi[lone]] = True
+        A2 = A @ (A.T @ A)
+        A2.data[:] = 1.0
+        patch = sp.diags((~boundary).astype(float)) @ A + sp.diags(boundary.astype(float)) @ A2
+        patch = patch.tocsr().tocoo()  # rows ascending: every key's pairs contiguous
+        kk, tt = patch.row, patch.col
+
+        pk = uk // P
+        nk = uk % P
+        key_xy = np.einsum("kij,kj->ki", frames[pk][:, :2], nodes[nk])  # (K, 2)
+        g_xy = np.einsum("tij,tgj->tgi", frames[part][:, :2], gauss_xyz)  # (T, G, 2)
+        # length scale per key: mean distance of its patch's Gauss points
+        d = g_xy[tt] - key_xy[kk][:, None, :]  # (pairs, G, 2)
+        G = d.shape[1]
+        dist = np.linalg.norm(d, axis=2).mean(axis=1)
+        scale = np.bincount(kk, weights=dist, minlength=K) / np.maximum(np.bincount(kk, minlength=K), 1)
+        scale = np.where(scale > 0, scale, 1.0)
+        p = np.concatenate([np.ones(d.shape[:2] + (1,)), d / scale[kk][:, None, None]], axis=2)  # (pairs, G, 3)
+        pp = np.einsum("ngi,ngj->nij", p, p).reshape(len(kk), 9)
+        M = _sum_rows(kk, K, pp).reshape(K, 3, 3)
+        det = np.linalg.det(M)
+        n_pts = np.bincount(kk, minlength=K) * G
+        ok = det > 1e-10 * n_pts.astype(float) ** 3
+        # the value at the key (the plane's a0) = first row of M^-1 times sum_g p_g v_g
+        first = np.zeros((K, 3))
+        if np.any(ok):
+            first[ok] = np.linalg.inv(M[ok])[:, 0, :]
+        if np.any(~ok):  # degenerate patch: the mean of its Gauss values
+            first[~ok, 0] = 1.0 / M[~ok, 0, 0]
+        w = np.einsum("ni,ngi->ng", first[kk], p)  # (pairs, G)
+        cols = tt[:, None] * G + np.arange(G)
+        self.fit = sp.csr_matrix((w.ravel(), (np.repeat(kk, G), cols.ravel())), shape=(K, T * G))
+        self.node, self.part = nk, pk
+
+
+_CACHE: list = []  # [(fingerprint, _Recovery)], the most recent meshes
+_CACHE_SIZE = 2
+
+
+def _operator(conn, part, frames, nodes, gauss_xyz) -> _Recovery:
+    """The recovery of this mesh (formed, or kept from the last calls on the same arrays' values)."""
+    import hashlib
+
+    h = hashlib.blake2b(digest_size=16)
+    for arr in (conn, part, frames, nodes, gauss_xyz):
+        a = np.ascontiguousarray(arr)
+        h.update(str((a.dtype.str, a.shape)).encode())
+        h.update(a.data)
+    key = h.digest()
+    for k, rec in _CACHE:
+        if k == key:
+            return rec
+    rec = _Recovery(np.asarray(conn), np.asarray(part), np.asarray(frames), np.asarray(nodes), np.asarray(gauss_xyz))
+    _CACHE.insert(0, (key, rec))
+    del _CACHE[_CACHE_SIZE:]
+    return rec
 
 
 def _sum_rows(rows: np.ndarray, n: int, values: np.ndarray) -> np.ndarray:
