@@ -210,6 +210,17 @@ def render_mesh(
     return _finish(plotter, Path(path), title)
 
 
+def _cones(points: np.ndarray, h: float):
+    """One PolyData of a cone (height h, apex up) standing with its apex on every point."""
+    pv = _pv()
+    base = pv.Cone(center=(0.0, 0.0, -h / 2), direction=(0, 0, 1), height=h, radius=h / 2).triangulate()
+    tri = np.asarray(base.faces).reshape(-1, 4)[:, 1:]
+    P = np.asarray(base.points)
+    pts = (points[:, None, :] + P[None]).reshape(-1, 3)
+    faces = (tri[None] + (np.arange(len(points)) * len(P))[:, None, None]).reshape(-1, 3)
+    return pv.PolyData(pts, np.column_stack([np.full(len(faces), 3), faces]).ravel())
+
+
 def render_field(
     points: np.ndarray,
     cells: dict,
@@ -262,12 +273,11 @@ def render_field(
                          shape=(1, 2) if beside else (1, 1), border=False)
     plotter.set_background("white")
 
+    cones = _cones(np.asarray(supports, float), 0.03 * size) if supports is not None and len(supports) else None
+
     def decorate():
-        if supports is not None and len(supports):
-            h = 0.03 * size
-            for p in np.asarray(supports, float):
-                plotter.add_mesh(pv.Cone(center=p - [0, 0, h / 2], direction=(0, 0, 1), height=h,
-                                         radius=h / 2), color="black")
+        if cones is not None:  # one mesh of all the cones: one actor, not one per supported node
+            plotter.add_mesh(cones, color="black")
 
     if beside:
         plotter.subplot(0, 0)
