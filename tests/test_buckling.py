@@ -180,3 +180,26 @@ def test_shift_must_be_a_load_factor():
     st, sup, ls, surf, N_cr = _ss_square(8)
     with pytest.raises(InputError, match="shift=-1.0 must be a finite load factor >= 0"):
         solve_load_set(st, sup, ls, surface=surf, buckling_modes=1, buckling_estimates={"c": (-1.0, None, None)})
+
+
+@pytest.mark.parametrize("right_order", [True, False])
+def test_a_combination_proven_above_the_lowest_is_not_solved(right_order):
+    # c2 is half of c1: by linearity lambda(c2) = 2 lambda(c1) exactly. Estimates in the right
+    # order: c1 solved, c2 proven above lambda(c1) by one factorisation (no factors, the bound
+    # kept); in the wrong order c2 is solved first, c1's test fails (it does buckle below) and
+    # c1 is solved too, its shift refused twice on the way
+    st, sup, ls1, surf, N_cr = _ss_square()
+    case = ls1.cases[0]
+    ls = LoadSet((case,), (Combination("c1", "uls", (("p", 1.0),)), Combination("c2", "uls", (("p", 0.5),))))
+    est = {"c1": (0.8 * N_cr, None, None), "c2": (1.6 * N_cr, None, None)} if right_order else \
+        {"c1": (2.4 * N_cr, None, None), "c2": (0.8 * N_cr, None, None)}
+    out = solve_load_set(st, sup, ls, surface=surf, buckling_modes=1, buckling_estimates=est).buckling
+    lam1 = out["c1"].load_factors[0]
+    assert lam1 == pytest.approx(N_cr, rel=0.02)  # [TG] 9.2, k = 4
+    if right_order:
+        assert len(out["c2"].load_factors) == 0
+        assert out["c2"].governing == pytest.approx(lam1, rel=1e-12)
+        assert out["c2"].info["certified_above"] == pytest.approx(lam1, rel=1e-12)
+    else:
+        assert out["c2"].load_factors[0] == pytest.approx(2 * lam1, rel=1e-8)
+        assert len(out["c1"].info["shifts_refused"]) == 2

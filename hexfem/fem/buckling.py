@@ -47,7 +47,8 @@ import scipy.sparse as sp
 
 from ..errors import ConvergenceError, InputError
 
-__all__ = ["BucklingResult", "geometric_stiffness", "linear_buckling", "RESIDUAL_LIMIT", "SHIFT_TRIES"]
+__all__ = ["BucklingResult", "geometric_stiffness", "linear_buckling", "certify_above", "RESIDUAL_LIMIT",
+           "SHIFT_TRIES"]
 
 log = logging.getLogger("hexfem")
 
@@ -250,6 +251,42 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
         "negative_load_factors": [float(v) for v in negative],
         "lower_bound": bound,
         "notes": notes,
+    })
+
+
+def certify_above(op, u: np.ndarray, free: np.ndarray, factor, bound: float, *, k: int = 1,
+                  name: str = "") -> BucklingResult | None:
+    """A result without load factors when no load factor of the state ``u`` lies in (0, bound], else None.
+
+    K + bound K_G positive definite (its Cholesky factorisation succeeds with no negative
+    pivot) makes K + lambda K_G = (1 - lambda / bound) K + (lambda / bound) (K + bound K_G)
+    positive definite for every 0 <= lambda <= bound: nothing buckles there. One factorisation
+    and no eigen-solve: a combination that cannot govern (another's lambda_1 = ``bound`` is
+    below all of its own) is proven so without computing its factors; its result carries
+    ``bound`` as ``lower_bound`` (``governing``).
+    """
+    from ..errors import SingularSystemError
+    from .multiload import factorize
+
+    t0 = time.perf_counter()
+    KG = geometric_stiffness(op, u)[free][:, free].tocsr()
+    K = op.K[free][:, free].tocsr()
+    try:
+        shifted = factorize((K + float(bound) * KG).tocsr(), solver=factor.name)
+    except SingularSystemError:
+        return None
+    negative = shifted.negative
+    shifted.free()
+    if negative != 0:
+        return None
+    elapsed = time.perf_counter() - t0
+    log.info("buckling %s: no load factor up to %.4g (K + %.4g K_G positive definite, %.2f s)", name, bound, bound,
+             elapsed)
+    return BucklingResult(name, np.zeros(0), np.zeros((0, op.n_nodes, 3)), np.zeros(0), True, 0, elapsed, int(k), {
+        "positive_found": 0, "free_dofs": int(K.shape[0]), "computed": 0, "negative_load_factors": [],
+        "lower_bound": float(bound), "certified_above": float(bound),
+        "notes": [f"not solved: K + {bound:.6g} K_G is positive definite, so every load factor exceeds {bound:.6g} "
+                  "(the smallest of another combination)"],
     })
 
 

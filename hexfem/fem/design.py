@@ -221,7 +221,8 @@ def check_load_set(
     }
     if buckling_modes:
         by = {n: b.to_dict() for n, b in multi.buckling.items()}
-        gov = min(multi.buckling, key=lambda n: multi.buckling[n].governing)
+        # the smallest factor; on a tie a solved combination before one only proven above it
+        gov = min(multi.buckling, key=lambda n: (multi.buckling[n].governing, not len(multi.buckling[n].load_factors)))
         b = multi.buckling[gov]
         summary["buckling"] = {
             "combination": gov,

@@ -221,6 +221,10 @@ def solve_load_set(
         By combination, ``(shift, points, mode)``: a load factor below lambda_1 to shift the
         solve to and a mode of another mesh ((k, 3) points, (k, 3) translations; or None) to
         start Lanczos from, taken at the nearest point (:func:`hexfem.fem.buckling.linear_buckling`).
+        With estimates the combinations are solved lowest estimate first, and each later one
+        is first tested for a load factor below the smallest found so far
+        (:func:`hexfem.fem.buckling.certify_above`: one factorisation); when it has none it is
+        not solved (its result has no load factors and that bound as ``lower_bound``).
 
     Returns
     -------
@@ -279,7 +283,7 @@ def solve_load_set(
         totals = {c.name: op.applied_total(c) for c in cases}
         buckling = {}
         if buckling_modes:
-            from .buckling import linear_buckling
+            from .buckling import certify_above, linear_buckling
 
             uls = [c.name for c in load_set.of("uls")]
             wanted = uls if buckling_combinations is None else list(buckling_combinations)
@@ -289,8 +293,16 @@ def solve_load_set(
             A = load_set.matrix()
             names = [c.name for c in load_set.combinations]
             tb = time.perf_counter()
+            lowest = None  # the smallest load factor solved so far
+            if buckling_estimates:  # the lowest estimate first: the others may be proven above it
+                wanted = sorted(wanted, key=lambda n: buckling_estimates[n][0] if n in buckling_estimates else np.inf)
             for name in wanted:
                 u = U @ A[:, names.index(name)]
+                if buckling_estimates and lowest is not None:
+                    proven = certify_above(op, u, free, factor, lowest, k=int(buckling_modes), name=name)
+                    if proven is not None:
+                        buckling[name] = proven
+                        continue
                 shift, v0 = None, None
                 if buckling_estimates and name in buckling_estimates:
                     shift, points, mode = buckling_estimates[name]
@@ -298,6 +310,8 @@ def solve_load_set(
                         v0 = _start_vector(nodes, points, mode, free)
                 buckling[name] = linear_buckling(op, u, free, factor, k=int(buckling_modes), name=name, shift=shift,
                                                  v0=v0)
+                if len(buckling[name].load_factors):
+                    lowest = min(lowest or np.inf, float(buckling[name].load_factors[0]))
             timings["buckling"] = time.perf_counter() - tb
         solves = factor.solves
     finally:

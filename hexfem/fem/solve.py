@@ -179,12 +179,13 @@ def solve_spd(
         ref = linalg.solve_refined(factor, K, f, residual=residual, check=False)
     x, res, back, steps = ref.x, ref.relative_residual, ref.backward_error, ref.steps
     dt = time.perf_counter() - t0
-    knorm = float(abs(K).sum(axis=1).max())
+    absK = abs(K)
+    knorm = float(absK.sum(axis=1).max())
     finf = float(np.abs(f).max())
     if np.all(np.isfinite(x)):
         amplification = knorm * float(np.abs(x).max()) / finf
         # row sums of |D^-1 K D^-1| without forming it: (|K| D^-1 1) / D
-        scaled = (float((abs(K) @ (1.0 / dsc) / dsc).max()) * float(np.abs(dsc * x).max())
+        scaled = (float((absK @ (1.0 / dsc) / dsc).max()) * float(np.abs(dsc * x).max())
                   / max(float(np.abs(f / dsc).max()), 1e-300))
     else:
         amplification = scaled = np.inf
