@@ -1,12 +1,19 @@
 """`make report` of the default pavilion from scratch with a warm venv: where the time goes.
 
-Runs ``python -m pipeline run SCENE -o TMP --no-cache`` (what ``make report`` runs, into a fresh
+Runs ``python -m pipeline run SCENE -o TMP`` (what ``make report`` runs, into a fresh
 folder so that no stage comes from a cache) and reads its summary.json: the wall time of every
 stage, the report (figures, viewer, shop files, HTML and PDF: the total less the stages), the
 verdict and the failed checks. Beside it, in the same process and just before, a reference run
 of a small scene (n = 6, 3 m, panels alone, tol 10 %: the tests' scene without its studies), so
 that the default's time is also given as a ratio to it (the machine is shared; the ratio is the
 figure that travels). The goal of issue 16: the default within 90 s on this 2-core machine.
+
+Also read from the run's cache (a fresh folder: nothing comes from it, every stage writes it):
+where the FEM stage's time goes - the accuracy sequence per mesh (meshing, assembly, solve,
+post), the load set on the analysed mesh (assembly, factorisation, solves, buckling, post), the
+buckling screen and every buckling solve (solves, shift, seconds) - and the load average of the
+machine before and after (it is shared: the ratio to the reference is the figure that travels,
+``ratio_to_goal`` the wall time over the 90 s goal on this machine as it was).
 
 Writes bench/results/report.json. Run: ``.venv/bin/python bench/bench_report.py``
 (``--scene`` another scene, ``--repeat`` K runs of each, alternating).
@@ -16,6 +23,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import pickle
 import statistics
 import subprocess
 import sys
@@ -51,8 +60,9 @@ image_size = [400, 300]
 def run_scene(scene: Path, out: Path) -> dict:
     """One ``hexfem run`` into ``out``: wall time, stage times, report time, verdict."""
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", str(scene), "-o", str(out),
-                           "--no-cache", "--quiet"], capture_output=True, text=True, cwd=ROOT)
+    # a fresh output folder: no stage comes from its cache, and the FEM stage's output lands there
+    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", str(scene), "-o", str(out), "--quiet"],
+                          capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - t0
     if proc.returncode not in (0, 1):  # 1: a FAIL verdict, the report is written whole
         raise SystemExit(f"{scene}: exit {proc.returncode}\n{proc.stderr}")
@@ -60,7 +70,7 @@ def run_scene(scene: Path, out: Path) -> dict:
     stages = {k: v["time_s"] for k, v in summary["stages"].items()}
     metrics = summary["metrics"]
     # "hexfem run: verdict FAIL (check, check); the whole report is written"
-    failed = [line.split("verdict FAIL (", 1)[1].rsplit("); the whole report", 1)[0].split(", ")
+    failed = [_top_level(line.split("verdict FAIL (", 1)[1].rsplit("); the whole report", 1)[0])
               for line in proc.stderr.splitlines() if "verdict FAIL (" in line]
     return {
         "wall_s": wall,
@@ -72,6 +82,49 @@ def run_scene(scene: Path, out: Path) -> dict:
         "failed_checks": failed[0] if failed else [],
         "metrics": {k: metrics[k] for k in ("closeness_max_m", "closeness_mean_m", "mean_edge_m")
                     if k in metrics},
+        "fem": fem_breakdown(out),
+    }
+
+
+def _top_level(names: str) -> list[str]:
+    """'a, b (c, d)' -> ['a', 'b (c, d)']: the check names of the verdict line (commas inside brackets kept)."""
+    out, depth, cur = [], 0, ""
+    for ch in names:
+        depth += (ch == "(") - (ch == ")")
+        if ch == "," and depth == 0:
+            out.append(cur.strip())
+            cur = ""
+        else:
+            cur += ch
+    return out + [cur.strip()] if cur.strip() else out
+
+
+def fem_breakdown(out: Path) -> dict | None:
+    """Where the FEM stage's time went, from its cached Analysis (None without one)."""
+    files = sorted((out / "cache").glob("fem-*.pkl"))
+    if not files:
+        return None
+    with files[0].open("rb") as fh:
+        pickle.load(fh)  # the header
+        an = pickle.load(fh)
+    s = an.summary
+    keys = ("dofs", "mesh_s", "assemble_s", "solve_s", "post_s", "total_s")
+    seq = [{k: r[k] for k in keys if k in r} for r in s.get("sequence", [])]
+    pilot = s.get("pilot") or {}
+    pilots = [{k: pilot[k] for k in keys if k in pilot}] + [
+        {k: v[k] for k in keys if k in v} for n, v in pilot.items() if n.startswith("pass_")]
+    b = s.get("buckling") or {}
+    return {
+        "time_s": s.get("time_s"),
+        "pilot": pilots if pilot else [],
+        "sequence": seq,
+        "checks_s": s.get("checks_time_s"),
+        "load_set_s": (s.get("load_set_solver") or {}).get("time_s"),
+        "load_set_dofs": (s.get("load_set_solver") or {}).get("free_dofs"),
+        "buckling_screen": (b.get("screen") or {}),
+        "buckling": {n: {"load_factors": d["load_factors"], "solves": d["iterations"], "time_s": d["time_s"],
+                         "shift": d.get("shift"), "shifts_refused": d.get("shifts_refused", [])}
+                     for n, d in (b.get("by_combination") or {}).items()},
     }
 
 
@@ -81,6 +134,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1)
     args = ap.parse_args(argv)
     runs, refs = [], []
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         ref_scene = tmp / "reference.toml"
@@ -99,9 +153,12 @@ def main(argv=None) -> int:
         "goal_s": GOAL_S,
         "wall_s": wall,
         "within_goal": wall <= GOAL_S,
+        "ratio_to_goal": wall / GOAL_S,
+        "load_average": {"before": list(load_before), "after": list(os.getloadavg()), "cores": os.cpu_count()},
         "reference_wall_s": ref,
         "ratio_to_reference": wall / ref,
         "stages_s": last["stages_s"],
+        "fem": last["fem"],
         "report_s": last["report_s"],
         "startup_s": last["startup_s"],
         "passed": last["passed"],
