@@ -36,7 +36,12 @@ def test_cli_load_cases_combinations_and_buckling(dome_obj, tmp_path):
         np.testing.assert_allclose(F.sum(axis=0), -np.asarray(c["total_load_n"]), atol=1e-8 * np.abs(F).max())
     b = d["buckling"]
     assert b["combination"] in {"ULS G", "ULS snow", "mine"} and len(b["load_factors"]) == 2
-    assert b["governing_factor"] == min(v["load_factors"][0] for v in b["by_combination"].values())
+    solved = [v["load_factors"][0] for v in b["by_combination"].values() if v["load_factors"]]
+    assert b["governing_factor"] == min(solved)
+    # a combination not solved was proven (one factorisation) to buckle only above the governing factor
+    for v in b["by_combination"].values():
+        if not v["load_factors"]:
+            assert v["certified_above"] >= b["governing_factor"] and v["iterations"] == 0
     assert d["deflection"]["combination"].startswith("SLS") and d["stress_check"]["utilisation"] == d["max_utilisation"]
     import meshio
 
