@@ -73,6 +73,11 @@ class Factor:
         self.n = K.shape[0]
         self.solves = 0
 
+    @property
+    def negative(self) -> int:
+        """Negative pivots of the factorisation (0 for a positive definite K, -1 when unknown)."""
+        return int(self._factor.negative)
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         """K^-1 b for b of shape (n,) or (n, k)."""
         b = np.asarray(b, dtype=float)
@@ -103,6 +108,17 @@ def surface_of(result: FemResult, structure: Structure) -> SurfaceMesh:
     h = float(np.sqrt(structure.mesh.face_areas.sum() / max(len(result.cells["quad"]), 1)))
     return SurfaceMesh(nodes, np.asarray(result.cells["quad"]), np.asarray(result.cell_data["part"]), "quad",
                        vertex_node, h)
+
+
+def _start_vector(nodes: np.ndarray, points: np.ndarray, mode: np.ndarray, free: np.ndarray) -> np.ndarray | None:
+    """A mode of another mesh (translations at ``points``) on ``nodes``' free DOFs, from the nearest point."""
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(np.asarray(points, float)).query(nodes)[1]
+    v = np.zeros((len(nodes), 6))
+    v[:, :3] = np.asarray(mode, float)[near]
+    v = v.ravel()[free]
+    return v if np.any(v) else None
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,6 +197,7 @@ def solve_load_set(
     solver: str = "auto",
     buckling_modes: int = 0,
     buckling_combinations=None,
+    buckling_estimates: dict | None = None,
     shear_factor: float = 5.0 / 6.0,
     drilling: float = 1e-2,
 ) -> LoadSetResult:
@@ -200,6 +217,14 @@ def solve_load_set(
         Smallest positive buckling load factors to find per ULS combination (0: none).
     buckling_combinations : sequence of str, optional
         Which ULS combinations to run the buckling analysis for (default: every one).
+    buckling_estimates : dict, optional
+        By combination, ``(shift, points, mode)``: a load factor below lambda_1 to shift the
+        solve to and a mode of another mesh ((k, 3) points, (k, 3) translations; or None) to
+        start Lanczos from, taken at the nearest point (:func:`hexfem.fem.buckling.linear_buckling`).
+        With estimates the combinations are solved lowest estimate first, and each later one
+        is first tested for a load factor below the smallest found so far
+        (:func:`hexfem.fem.buckling.certify_above`: one factorisation); when it has none it is
+        not solved (its result has no load factors and that bound as ``lower_bound``).
 
     Returns
     -------
@@ -258,7 +283,7 @@ def solve_load_set(
         totals = {c.name: op.applied_total(c) for c in cases}
         buckling = {}
         if buckling_modes:
-            from .buckling import linear_buckling
+            from .buckling import certify_above, linear_buckling
 
             uls = [c.name for c in load_set.of("uls")]
             wanted = uls if buckling_combinations is None else list(buckling_combinations)
@@ -268,15 +293,34 @@ def solve_load_set(
             A = load_set.matrix()
             names = [c.name for c in load_set.combinations]
             tb = time.perf_counter()
+            lowest = None  # the smallest load factor solved so far
+            if buckling_estimates:  # the lowest estimate first: the others may be proven above it
+                wanted = sorted(wanted, key=lambda n: buckling_estimates[n][0] if n in buckling_estimates else np.inf)
             for name in wanted:
                 u = U @ A[:, names.index(name)]
-                buckling[name] = linear_buckling(op, u, free, factor, k=int(buckling_modes), name=name)
+                if buckling_estimates and lowest is not None:
+                    proven = certify_above(op, u, free, factor, lowest, k=int(buckling_modes), name=name)
+                    if proven is not None:
+                        buckling[name] = proven
+                        continue
+                shift, v0 = None, None
+                if buckling_estimates and name in buckling_estimates:
+                    shift, points, mode = buckling_estimates[name]
+                    if mode is not None:
+                        v0 = _start_vector(nodes, points, mode, free)
+                buckling[name] = linear_buckling(op, u, free, factor, k=int(buckling_modes), name=name, shift=shift,
+                                                 v0=v0)
+                if len(buckling[name].load_factors):
+                    lowest = min(lowest or np.inf, float(buckling[name].load_factors[0]))
             timings["buckling"] = time.perf_counter() - tb
         solves = factor.solves
     finally:
         factor.free()
     t0 = time.perf_counter()
     A = load_set.matrix()
+    # stresses are linear in u: every case's once, each combination their factored sum
+    per_case = [op.surface_stresses(U[:, j]) for j in range(len(cases))]
+    stacked = {key: np.stack([st[key] for st in per_case]) for key in per_case[0]} if per_case else {}
     results = {}
     info = {"name": factor.name, "factorizations": 1, "rhs": len(cases), "solves": solves,
             "backward_error": worst, "residuals": dict(zip(load_set.case_names, map(float, rel))),
@@ -288,7 +332,7 @@ def solve_load_set(
         applied = sum(a[i] * totals[c.name] for i, c in enumerate(cases))
         lin = LinearSolve(u[free], factor.name, float(max(rel)), int(max(steps)), True, timings["solve"],
                           {"backward_error": worst})
-        st = op.surface_stresses(u)
+        st = {key: np.tensordot(a, v, axes=1) for key, v in stacked.items()}
         res = _assemble_result(op, st, u.reshape(-1, 6), r, np.asarray(applied, float), lin,
                                {"assemble": timings["assemble"], "solve": timings["solve"]}, time.perf_counter())
         for key in ("stress_top_pa", "stress_bottom_pa", "principal_top_pa", "principal_bottom_pa"):
