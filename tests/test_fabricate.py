@@ -294,8 +294,10 @@ def test_joint_thickness_too_large_is_named():
 def test_holes_that_do_not_fit_are_dropped_with_warning():
     net = hexagon_net(9)
     with pytest.warns(GeometryWarning, match="joint_screws"):
-        fab = fabricate(net.mesh, screw_edge_distance=0.08)
-    assert fab.dropped_holes["joint_screws"] > 0
+        # 0.3 m of material to the free base edge: more than any lateral face is high (an aperture
+        # that cannot fit is dropped; one that fits elsewhere on its face is moved there)
+        fab = fabricate(net.mesh, screw_edge_distance=0.3)
+    assert fab.dropped_holes["joint_screws"] == 180
     assert fab.parts.joints.holes.count + fab.dropped_holes["joint_screws"] == 180
 
 

@@ -271,8 +271,47 @@ def _triangles(ksides: np.ndarray, out_points: np.ndarray):
     return points, point_offsets, triangles, tri_offsets, solid_volume
 
 
+def _in_plane_normal(a, b, toward):
+    """Unit normal of the line a -> b in the plane of (a, b, toward), pointing to ``toward``."""
+    e = unit(b - a)
+    n = toward - a
+    return unit(n - np.einsum("...j,...j->...", n, e)[..., None] * e)
+
+
+def _nearest_feasible(x0, normals, offsets, *, iterations=200):
+    """The point nearest to x0 (..., 3) of the half-planes n_i . x >= b_i (normals (..., m, 3) in x0's
+    plane, offsets (..., m)), by Dykstra's alternating projections, and its smallest slack."""
+    x = x0.copy()
+    incr = np.zeros(normals.shape)
+    m = normals.shape[-2]
+    for _ in range(iterations):
+        for i in range(m):
+            y = x + incr[..., i, :]
+            n = normals[..., i, :]
+            gap = np.maximum(offsets[..., i] - np.einsum("...j,...j->...", n, y), 0.0)
+            x_new = y + gap[..., None] * n
+            incr[..., i, :] = y - x_new
+            x = x_new
+    return x, (np.einsum("...mj,...j->...m", normals, x) - offsets).min(axis=-1)
+
+
 def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, screw_edge_distance):
     """Screw apertures on each lateral face next to each real wall it meets.
+
+    The printed face is the flat plate of thickness t between the lateral face's outer
+    triangle and its inner (offset) triangle. An aperture is a hole of the screw's diameter
+    along the face normal through that plate. Its design place is ``SCREW_POSITION`` along its
+    lateral edge, ``screw_edge_distance`` into the face; it goes to the nearest place where it
+    fits:
+
+    * its circle inside the outer triangle and inside the inner triangle (a radius from the
+      lateral edges, the folds where the face continues into its neighbours: at a sharp fold
+      the inner lateral edge lies well inside the outer one, and between them the shell is a
+      solid wedge, not the face's plate);
+    * ``screw_edge_distance`` of material towards the free base edge;
+    * a diameter of material from the face's other aperture (centres two diameters apart).
+
+    It is dropped only when no place on the face meets these.
 
     Returns the apertures (Holes per group and side), the screws for the pilot holes
     ``(edge ids, centres, axes, vertex ids)`` and the number of apertures that do not fit.
@@ -283,30 +322,28 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
     r = 0.5 * screw_diameter
     for rows, k, nl, apex, p, q_apex, q in face_data:
         eg = edge_of_side[rows, :k]
+        apex_b = np.broadcast_to(apex[:, None], p.shape)
+        q_apex_b = np.broadcast_to(q_apex[:, None], q.shape)
+        shift = thickness * nl  # from the inner face's plane to the outer's
         # face s spans lateral edges s and s+1; hole next to edge s (side 0) and s+1 (side 1)
         for side in (0, 1):
             es = eg if side == 0 else np.roll(eg, -1, axis=1)  # lateral edge index s or s+1
             pe = p if side == 0 else np.roll(p, -1, axis=1)
             other = np.roll(p, -1, axis=1) if side == 0 else p
-            mid = apex[:, None] + SCREW_POSITION[side] * (pe - apex[:, None])
-            edir = unit(pe - apex[:, None])
-            # in-face direction perpendicular to the lateral edge, towards the face interior
-            w = other - apex[:, None]
-            w = unit(w - np.einsum("gkj,gkj->gk", w, edir)[..., None] * edir)
-            c = mid + screw_edge_distance * w
-            axis = -nl
             qe = q if side == 0 else np.roll(q, -1, axis=1)
             qo = np.roll(q, -1, axis=1) if side == 0 else q
-            # the inner lateral edge lies further in: keep screw_edge_distance from it too
-            qdir = unit(qe - q_apex[:, None])
-            rel = c - thickness * nl - q_apex[:, None]
-            m_in = np.linalg.norm(rel - np.einsum("gkj,gkj->gk", rel, qdir)[..., None] * qdir, axis=-1)
-            c = c + np.maximum(screw_edge_distance - m_in, 0.0)[..., None] * w
-            # fits: distance to the outer face's edges and the inner face's edges >= r
-            tri_out = np.stack([np.broadcast_to(apex[:, None], pe.shape), pe, other], axis=2)
-            tri_in = np.stack([np.broadcast_to(q_apex[:, None], qe.shape), qe, qo], axis=2)
-            ci = c - thickness * nl
-            fits = (triangle_margin(c, tri_out) >= r) & (triangle_margin(ci, tri_in) >= r)
+            w = _in_plane_normal(apex_b, pe, other)  # into the outer face from its lateral edge
+            design = apex_b + SCREW_POSITION[side] * (pe - apex_b) + screw_edge_distance * w
+            # the half-planes n . x >= b of the outer face's plane where the aperture's centre fits
+            lines = [(apex_b, pe, other, r), (apex_b, other, pe, r), (pe, other, apex_b, screw_edge_distance),
+                     (q_apex_b + shift, qe + shift, qo + shift, r), (q_apex_b + shift, qo + shift, qe + shift, r),
+                     (qe + shift, qo + shift, q_apex_b + shift, r)]
+            normals = np.stack([_in_plane_normal(a, b, c) for a, b, c, _ in lines], axis=-2)
+            offsets = np.stack([np.einsum("gkj,gkj->gk", n, a) + m
+                                for (a, _, _, m), n in zip(lines, np.moveaxis(normals, -2, 0))], axis=-1)
+            c, slack = _nearest_feasible(design, normals, offsets)
+            fits = slack >= -1e-9 * screw_diameter
+            axis = -nl
             if side == 0:
                 c_first, kept_first = c, (es >= 0) & fits
             else:  # a narrow face: keep a diameter of material between its two apertures
