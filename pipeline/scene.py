@@ -137,6 +137,10 @@ class FabricateSection:
     joint_material: str = _f("petg", "material of the printed joints", check=_material)
     joint_proportion: float = _f(0.2, "fraction of each edge the printed joint covers from its vertex "
                                  "(the pyramid's base corners)", lo=0.0, lo_open=True, hi=0.5)
+    joint_thickness: float = _f(0.005, "shell thickness of the printed joints in m", lo=0.0, lo_open=True)
+    screw_diameter: float = _f(0.004, "joint screw aperture / wall pilot hole diameter in m", lo=0.0, lo_open=True)
+    screws_per_wall: int = _f(1, "joint screws from each face of a joint into each wall it meets (1 to 3)",
+                              lo=1, hi=3)
     hole_diameter: float = _f(HOLE_DIAMETER_M, "bolt hole diameter in m (M6 clearance, ISO 273 coarse)", lo=0.0, lo_open=True)
     edev_limit: float = _f(0.004, "allowed gap between a wall and its joint axis in m; the paper's e_dev "
                            "is shown against it too", lo=0.0, lo_open=True)

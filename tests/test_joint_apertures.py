@@ -13,12 +13,14 @@ Y = (rho a / 4 + D^2) / S (derived in the test, independently of the code's 3-D 
 The fitting rule (hexfem.fabrication.joints._apertures): an aperture of diameter d goes from its
 design place (a fraction along its lateral edge, e = screw_edge_distance into the face) to the
 nearest place where its circle lies inside the outer and the inner triangle and e clears the
-free base edge. The nearest place is found here by enumerating the candidates of a 2-D
-projection onto a polygon (the point itself, its projections onto each line, the lines'
-intersections), not by the code's alternating projections. The largest screw that fits: the
-inner triangle shrunk by d/2 is a wedge whose tip lies at Y = 2 t D / a + d / (2 sin beta)
+free base edge, and the screw meets its wall (the vertical plane of u_k and z) ahead of it, d/2
+from the axis and above the wall's bottom z = -D; where the screw along the face normal cannot,
+a screw square to the wall. The nearest place is found here by enumerating the candidates of a
+2-D projection onto a polygon (the point itself, its projections onto each line, the lines'
+intersections), not by the code's alternating projections. An upper bound of the largest screw:
+the inner triangle shrunk by d/2 is a wedge whose tip lies at Y = 2 t D / a + d / (2 sin beta)
 (beta its half apex angle), which must stay e = 2.5 d above the base: d_max =
-(S - 2 t D / a) / (2.5 + 1 / (2 sin beta)).
+(S - 2 t D / a) / (2.5 + 1 / (2 sin beta)); the largest itself by bisection on the hand's polygon.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import itertools
 import numpy as np
 import pytest
 
+from hexfem.errors import InputError
 from hexfem.fabrication import joints as J
 from hexfem.net.polymesh import PolyMesh
 
@@ -43,7 +46,7 @@ D_MAX = (S - Y_APEX_IN) / (2.5 + 1 / (2 * SIN_BETA))
 ANGLES = np.radians([90.0, 210.0, 330.0])
 
 
-def _joint(screw_diameter: float):
+def _joint(screw_diameter: float, screws_per_wall: int = 1):
     """The code's apertures of the joint at the centre of three rhombi (only that joint is built)."""
     u = np.column_stack([np.cos(ANGLES), np.sin(ANGLES), np.zeros(3)])
     v = np.vstack([[0, 0, 0], L * u, L * (u + np.roll(u, -1, axis=0))])
@@ -53,8 +56,10 @@ def _joint(screw_diameter: float):
     g = np.array([0])
     eg, nl, apex, p, q_apex, q = J._pyramids(net, n_vertex, g, 3, 3, offs, eids, others,
                                              proportion=LAM, depth=D, thickness=T)
-    holes, _, dropped = J._apertures([(np.array([0]), 3, nl, apex, p, q_apex, q)], eg, g, thickness=T,
-                                     screw_diameter=screw_diameter, screw_edge_distance=2.5 * screw_diameter)
+    holes, _, dropped = J._apertures([(np.array([0]), 3, nl, apex, p, q_apex, q, n_vertex[g])], eg, g,
+                                     thickness=T, screw_diameter=screw_diameter,
+                                     screw_edge_distance=2.5 * screw_diameter, screws_per_wall=screws_per_wall,
+                                     depth=D)
     centres = np.concatenate([h.center for h in holes])
     return centres, dropped
 
@@ -79,21 +84,67 @@ def _face_coordinates(c):
     return np.array(out)
 
 
-def _lines(d):
-    """The fitting half-planes n . x >= b of the face frame for an aperture of diameter d."""
-    r = d / 2
+def _frame(k=0):
+    """Unit vectors (e_hat along the base edge, s_hat down the centre line, n_f out) of face k."""
+    uk = np.array([np.cos(ANGLES[k]), np.sin(ANGLES[k]), 0])
+    uk1 = np.array([np.cos(ANGLES[(k + 1) % 3]), np.sin(ANGLES[(k + 1) % 3]), 0])
+    b = (uk + uk1) / np.linalg.norm(uk + uk1)
+    s_hat = (A_ / 2 * b - D * np.array([0, 0, 1])) / S
+    e_hat = (uk1 - uk) / np.sqrt(3)
+    n_f = (D * b + A_ / 2 * np.array([0, 0, 1])) / S
+    return uk, e_hat, s_hat, n_f
+
+
+def _screw_lines(d, square=False):
+    """Half-planes n . x >= b of the face frame (X, Y) where an aperture of diameter d fits, for a
+    screw along -n_f (the face normal) or, ``square``, square to the wall of u_k (along -w, w = z x
+    u_k towards the face's side): its circle on the outer face inside the outer triangle (d/2 from
+    the lateral edges, 2.5 d from the base); where it leaves the plate (c + t / cos * axis) inside
+    the inner triangle by d/2; its hit on the wall's plane (hit = c + s axis, s = -(w . c) / (w .
+    axis)) ahead of it (s >= 0), d/2 from the axis (u_k . hit) and above the wall's bottom z = -D.
+    Every condition is affine in (X, Y): its half-plane from three evaluations."""
+    uk, e_hat, s_hat, n_f = _frame()
+    z = np.array([0, 0, 1.0])
+    w = np.cross(z, uk)
+    w = w if w @ (e_hat * 0.01 + s_hat * 0.05) > 0 else -w  # towards the face
+    axis = -w if square else -n_f
+    cos = -axis @ n_f
     h = np.sqrt(3) / 2
-    pts = {"O": (0, 0), "P-": (-A_ * h, S), "P+": (A_ * h, S), "Q0": (0, Y_APEX_IN),
-           "Q-": (-RHO * h, Y_BASE_IN), "Q+": (RHO * h, Y_BASE_IN)}
-    out = []
-    for a, b, inside, margin in (("O", "P-", "P+", r), ("O", "P+", "P-", r), ("P-", "P+", "O", 2.5 * d),
-                                 ("Q0", "Q-", "Q+", r), ("Q0", "Q+", "Q-", r), ("Q-", "Q+", "Q0", r)):
-        pa, pb, pi = (np.array(pts[x], float) for x in (a, b, inside))
+    corners = {"O": (0, 0), "P-": (-A_ * h, S), "P+": (A_ * h, S), "Q0": (0, Y_APEX_IN),
+               "Q-": (-RHO * h, Y_BASE_IN), "Q+": (RHO * h, Y_BASE_IN)}
+
+    def inside(pt, a, b, c, margin):
+        pa, pb, pc = (np.array(corners[x], float) for x in (a, b, c))
         t = (pb - pa) / np.linalg.norm(pb - pa)
         n = np.array([-t[1], t[0]])
-        n = n if n @ (pi - pa) > 0 else -n
-        out.append((n, n @ pa + margin))
+        n = n if n @ (pc - pa) > 0 else -n
+        return n @ (pt - pa) - margin
+
+    def conditions(X, Y):
+        c = X * e_hat + Y * s_hat
+        out2 = np.array([X, Y])
+        ex = c + T / cos * axis
+        in2 = np.array([ex @ e_hat, ex @ s_hat])
+        s = -(w @ c) / (w @ axis)
+        hit = c + s * axis
+        return np.array([inside(out2, "O", "P-", "P+", d / 2), inside(out2, "O", "P+", "P-", d / 2),
+                         inside(out2, "P-", "P+", "O", 2.5 * d), inside(in2, "Q0", "Q-", "Q+", d / 2),
+                         inside(in2, "Q0", "Q+", "Q-", d / 2), inside(in2, "Q-", "Q+", "Q0", d / 2),
+                         s, uk @ hit - d / 2, z @ hit - (d / 2 - D)])
+
+    f0 = conditions(0, 0)
+    fx, fy = (conditions(0.01, 0) - f0) / 0.01, (conditions(0, 0.01) - f0) / 0.01
+    out = []
+    for i in range(len(f0)):
+        n = np.array([fx[i], fy[i]])
+        out.append((n / np.linalg.norm(n), -f0[i] / np.linalg.norm(n)))
     return out
+
+
+def _place_by_hand(x0, d):
+    """The hand's nearest fitting place: with the screw along the face normal, else square to the wall."""
+    x = _nearest_by_hand(x0, _screw_lines(d))
+    return x if x is not None else _nearest_by_hand(x0, _screw_lines(d, square=True))
 
 
 def _nearest_by_hand(x0, lines):
@@ -133,7 +184,7 @@ def test_apertures_go_to_the_nearest_place_that_fits(d):
     centres, dropped = _joint(d)
     expected = []
     for fraction in J.SCREW_POSITION:
-        x = _nearest_by_hand(_design(fraction, d), _lines(d))
+        x = _place_by_hand(_design(fraction, d), d)
         expected.append([abs(x[0]), x[1]])
     got = _face_coordinates(centres)
     got[:, 0] = np.abs(got[:, 0])
@@ -152,14 +203,45 @@ def test_smaller_screws_never_lose_apertures():
     assert kept == sorted(kept, reverse=True) and kept[0] == 6
 
 
+def _largest_by_hand(square):
+    """The largest d whose fitting polygon (the hand's) is not empty, by bisection to 1e-9 m."""
+    lo, hi = 1e-4, 0.05
+    while hi - lo > 1e-9:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _nearest_by_hand(_design(0.5, mid), _screw_lines(mid, square)) is not None else (lo, mid)
+    return lo
+
+
 def test_largest_screw_that_fits():
-    """Just below d_max the apertures next to the first edge of each face fit (the region is a thin
-    wedge tip, too small for the second one two diameters away); just above, none."""
-    assert 0.02 < D_MAX < 0.03  # 23.9 mm for this joint: a face of 58.5 mm x 104 mm
-    assert _joint(1.03 * D_MAX)[1] == 6
-    centres, dropped = _joint(0.97 * D_MAX)
-    assert dropped == 3 and len(centres) == 3
-    x = _nearest_by_hand(_design(J.SCREW_POSITION[0], 0.97 * D_MAX), _lines(0.97 * D_MAX))
+    """The largest screw by hand (the fitting polygon of a face emptied by bisection on d), along the
+    face normal and square to the wall; the inner triangle's wedge tip alone bounds both (D_MAX).
+    Just below the limit the apertures next to the first edge of each face fit (the region is too
+    small for a second one two diameters away), just above none; between the two limits only the
+    screw square to the wall fits."""
+    d_normal, d_square = _largest_by_hand(False), _largest_by_hand(True)
+    assert 0.015 < d_normal < d_square < D_MAX < 0.03  # 19.2, 20.2 and 23.9 mm for a 58.5 mm x 104 mm face
+    assert _joint(1.02 * d_square)[1] == 6
+    for d, square in ((0.98 * d_normal, False), (0.5 * (d_normal + d_square), True)):
+        centres, dropped = _joint(d)
+        assert dropped == 3 and len(centres) == 3
+        x = _nearest_by_hand(_design(J.SCREW_POSITION[0], d), _screw_lines(d, square))
+        got = _face_coordinates(centres)
+        assert np.abs(got[:, 0]) == pytest.approx([abs(x[0])] * 3, abs=1e-6)
+        assert got[:, 1] == pytest.approx([x[1]] * 3, abs=1e-6)
+
+
+def test_two_screws_per_wall():
+    """screws_per_wall = 2: four apertures per face at the fractions 0.3, 0.45, 0.6, 0.75 of the
+    lateral edges (alternately next to the first and the second), each at the hand's nearest place."""
+    first, second = J.screw_positions(2)
+    assert first == pytest.approx((0.3, 0.6)) and second == pytest.approx((0.45, 0.75))
+    d = 0.004
+    centres, dropped = _joint(d, screws_per_wall=2)
+    assert dropped == 0 and len(centres) == 12
     got = _face_coordinates(centres)
-    assert np.abs(got[:, 0]) == pytest.approx([abs(x[0])] * 3, abs=1e-6)
-    assert got[:, 1] == pytest.approx([x[1]] * 3, abs=1e-6)
+    got[:, 0] = np.abs(got[:, 0])
+    for fraction in (0.3, 0.45, 0.6, 0.75):
+        x = _place_by_hand(_design(fraction, d), d)
+        assert np.sum(np.all(np.abs(got - [abs(x[0]), x[1]]) < 1e-7, axis=1)) == 3, (fraction, got, x)
+    with pytest.raises(InputError, match="screws_per_wall=4"):
+        J.screw_positions(4)

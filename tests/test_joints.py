@@ -132,16 +132,38 @@ def test_bolt_group_by_hand():
 
 def test_screw_group_by_hand():
     screws = np.array([[0.0, 0, -0.05], [0.1, 0, -0.05]])
-    f, left = screw_forces([0, 0, -20.0], [0, 0, 0], screws, screws.mean(axis=0))
+    # the face the screws pass through: the plane y = 0, screws along +y; its corners
+    face = np.array([[0.05, 0, 0.0], [-0.05, 0, -0.12], [0.15, 0, -0.12]])
+    axis = [0, 1.0, 0]
+    f, contact = screw_forces([0, 0, -20.0], [0, 0, 0], screws, screws.mean(axis=0), axis=axis, face=face)
     np.testing.assert_allclose(f, [[0, 0, -10.0], [0, 0, -10.0]], atol=1e-12)
-    np.testing.assert_allclose(left, 0.0, atol=1e-12)
-    # a moment about the line through the two screws cannot be taken by them
-    f, left = screw_forces([0, 0, 0], [3.0, 0, 0], screws, screws.mean(axis=0))
-    np.testing.assert_allclose(f, 0.0, atol=1e-12)
-    np.testing.assert_allclose(left, [3.0, 0, 0], atol=1e-12)
-    # one across it: a couple of forces M / (0.1 m) = 20 N
-    f, _ = screw_forces([0, 0, 0], [0, 2.0, 0], screws, screws.mean(axis=0))
+    assert contact["moment_nm"] == 0.0
+    # a moment about the line through the two screws (x at z = -0.05) goes to cup bearing: the face
+    # presses at its far corner on the shorter side (the corner at z = 0, 0.05 m away; the others
+    # lie 0.07 m below) and the screws pull: 3 N m / 0.05 m = 60 N, 30 N each along their axis
+    f, contact = screw_forces([0, 0, 0], [3.0, 0, 0], screws, screws.mean(axis=0), axis=axis, face=face)
+    assert contact["lever_m"] == pytest.approx(0.05, rel=1e-12)
+    assert contact["tension_n"] == pytest.approx(60.0, rel=1e-12)
+    np.testing.assert_allclose(np.abs(f), [[0, 30.0, 0], [0, 30.0, 0]], atol=1e-12)
+    # one across it: a couple of forces M / (0.1 m) = 20 N, nothing left to bearing
+    f, contact = screw_forces([0, 0, 0], [0, 2.0, 0], screws, screws.mean(axis=0), axis=axis, face=face)
     np.testing.assert_allclose(np.linalg.norm(f, axis=1), [20.0, 20.0], rtol=1e-12)
+    assert contact["moment_nm"] == 0.0
+    # three screws almost on a line (0.01 mm off it): the old least-squares group took the moment about
+    # the line with a 0.01 mm lever (forces of 1e5 N); its lever is under 1 % of the group's, so it goes
+    # to bearing like two screws' (3 N m over 0.05 m, 20 N per screw)
+    three = np.array([[0.0, 0, -0.05], [0.05, 0, -0.05 + 1e-5], [0.1, 0, -0.05]])
+    f, contact = screw_forces([0, 0, 0], [3.0, 0, 0], three, three.mean(axis=0), axis=axis, face=face)
+    assert contact["tension_n"] == pytest.approx(3.0 / (0.05 - 1e-5 / 3), rel=1e-6)
+    assert np.abs(f).max() == pytest.approx(contact["tension_n"] / 3, rel=1e-3)
+    # one screw: a moment about its own axis is torsion nothing resists
+    f, contact = screw_forces([0, 0, 0], [0, 0.5, 0], screws[:1], screws[0], axis=axis, face=face)
+    assert np.all(np.isinf(f)) and contact["torsion_nm"] == pytest.approx(0.5)
+    # four screws on a square of side 0.1 m take a moment about its normal as the classic bolt group:
+    # M r / sum r^2 = 1 N m x 0.0707 / (4 x 0.005) = 3.54 N each
+    sq = np.array([[0, 0, 0], [0.1, 0, 0], [0.1, 0, -0.1], [0, 0, -0.1]], float)
+    f, contact = screw_forces([0, 0, 0], [0, 1.0, 0], sq, sq.mean(axis=0), axis=axis, face=face)
+    np.testing.assert_allclose(np.linalg.norm(f, axis=1), 1.0 * np.sqrt(0.005) / (4 * 0.005), rtol=1e-12)
 
 
 def test_en1993_bolt_resistances_by_hand():
@@ -177,7 +199,7 @@ def test_en1995_bearing_by_hand():
     cap = bolt_capacity(hole_diameter=0.007, ply_thickness=t, k_mod=0.9)
     assert cap.mode == "c"
     assert cap.f_lat_rd == pytest.approx(0.9 * hand["c"] / 1.3, rel=1e-12)  # ~982 N
-    washer = np.pi / 4 * (BOLT_SIZES["M6"]["washer"] ** 2 - 0.007**2)
+    washer = np.pi / 4 * (0.018**2 - 0.007**2)  # EN 1995-1-1 10.4.3(2): washers of 3 d = 18 mm for M6
     assert cap.f_ax_rd == pytest.approx(0.9 * 3 * 2.5e6 * washer / 1.3, rel=1e-12)
     # a lap joint of two plies with 2 bolts in shear: 1.2 kN along the row is 600 N per bolt
     shear, tension = bolt_forces([1200.0, 0, 0], [0, 0, 0], [[-0.1, 0, 0], [0.1, 0, 0]], along=[1.0, 0, 0],
@@ -241,9 +263,11 @@ def test_the_connection_forces_converge_with_the_mesh(cantilever):
         jc = check_joints(fab, boxes, {"dead": (res, Loads())}, durations={"dead": "permanent"})
         util.append(jc.utilisation)
         across.append(jc.summary["edges"][0]["force_local_n"][2])
-    for f in (util, across):
-        p = np.log((f[1] - f[0]) / (f[2] - f[1])) / np.log(2.0)
-        assert 0.7 < p < 1.5, f
+    order = [np.log((f[1] - f[0]) / (f[2] - f[1])) / np.log(2.0) for f in (util, across)]
+    # the force across the plies at first order; the governing utilisation (since washers of 3 d, a
+    # screw group's: 0.491, 0.510, 0.515, p = 1.8) at least at first order
+    assert 0.7 < order[1] < 1.5, across
+    assert order[0] > 0.7, util
     # Richardson's estimate of the finest mesh's error (order 1): under 3 % here
     assert abs(util[2] - util[1]) / abs(util[2]) < 0.03
 

@@ -22,13 +22,29 @@ from ..net.geometry import plane_fit, triangle_margin, unit
 from .holes import Holes, pilot_holes
 from ..net.polymesh import PolyMesh
 
-__all__ = ["Joints", "build_joints", "vertex_edges"]
+__all__ = ["Joints", "build_joints", "screw_positions", "vertex_edges", "MAX_SCREWS_PER_WALL"]
 
 #: Joint apertures sit at these fractions of the lateral edge from the apex, inset
 #: ``screw_edge_distance`` into the face: the aperture next to the face's first lateral edge
 #: at 0.5, the one next to its second at 0.7, so that the two screws that reach a wall from
 #: the faces on either side of it land at different heights.
 SCREW_POSITION = (0.5, 0.7)
+#: Largest number of screws from one lateral face into each wall it meets.
+MAX_SCREWS_PER_WALL = 3
+
+
+def screw_positions(screws_per_wall: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Fractions of the lateral edge (from the apex) of the apertures next to a face's first and
+    second lateral edge: ``SCREW_POSITION`` for one screw per wall; for m screws, 2 m fractions
+    evenly spaced from 0.5 - 0.2 (m - 1) to 0.7 + 0.05 (m - 1), taken alternately by the two
+    sides (the screws reaching a wall from its two sides never land at the same height)."""
+    if isinstance(screws_per_wall, bool) or not isinstance(screws_per_wall, (int, np.integer)) \
+            or not 1 <= screws_per_wall <= MAX_SCREWS_PER_WALL:
+        raise InputError(f"screws_per_wall={screws_per_wall!r} is not allowed; give an integer from 1 to "
+                         f"{MAX_SCREWS_PER_WALL}")
+    m = int(screws_per_wall)
+    f = np.linspace(0.5 - 0.2 * (m - 1), 0.7 + 0.05 * (m - 1), 2 * m)
+    return tuple(float(x) for x in f[0::2]), tuple(float(x) for x in f[1::2])
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,7 +217,7 @@ def _shells(mesh: PolyMesh, n_vertex, *, proportion, depth, thickness):
     Returns the joint vertices, their side counts, the net edge of each lateral edge
     ((J, kmax), -1 for none), the shell points per joint ((J, 2 kmax + 2, 3): apex, outer
     base, inner apex, inner base) and per group of equal shape
-    ``(rows, k, nl, apex, p, q_apex, q)`` for the apertures.
+    ``(rows, k, nl, apex, p, q_apex, q, axis)`` for the apertures.
     """
     offs, eids, others, valence = vertex_edges(mesh)
     verts = np.flatnonzero(valence >= 2)
@@ -220,7 +236,7 @@ def _shells(mesh: PolyMesh, n_vertex, *, proportion, depth, thickness):
     edge_of_side = -np.ones((len(verts), kmax), np.int64)
     row_of = -np.ones(mesh.n_vertices, np.int64)
     row_of[verts] = np.arange(len(verts))
-    face_data = []  # per group: (rows, k, outer normals (G,k,3), apex, p, q_apex, q)
+    face_data = []  # per group: (rows, k, outer normals (G,k,3), apex, p, q_apex, q, axes (G,3))
     for k, real, g in groups:
         eg, nl, apex, p, q_apex, q = _pyramids(mesh, n_vertex, g, k, real, offs, eids, others,
                                                proportion=proportion, depth=depth, thickness=thickness)
@@ -230,7 +246,7 @@ def _shells(mesh: PolyMesh, n_vertex, *, proportion, depth, thickness):
         out_points[rows, k + 1] = q_apex
         out_points[rows, k + 2 : 2 * k + 2] = q
         edge_of_side[rows, :k] = eg
-        face_data.append((rows, k, nl, apex, p, q_apex, q))
+        face_data.append((rows, k, nl, apex, p, q_apex, q, n_vertex[g]))
     return verts, ksides, edge_of_side, out_points, face_data
 
 
@@ -278,13 +294,15 @@ def _in_plane_normal(a, b, toward):
     return unit(n - np.einsum("...j,...j->...", n, e)[..., None] * e)
 
 
-def _nearest_feasible(x0, normals, offsets, *, iterations=200):
+def _nearest_feasible(x0, normals, offsets, *, iterations=400, tol=1e-12):
     """The point nearest to x0 (..., 3) of the half-planes n_i . x >= b_i (normals (..., m, 3) in x0's
-    plane, offsets (..., m)), by Dykstra's alternating projections, and its smallest slack."""
+    plane, offsets (..., m)), by Dykstra's alternating projections (until a sweep moves no point by
+    more than ``tol`` m), and its smallest slack."""
     x = x0.copy()
     incr = np.zeros(normals.shape)
     m = normals.shape[-2]
     for _ in range(iterations):
+        x_start = x
         for i in range(m):
             y = x + incr[..., i, :]
             n = normals[..., i, :]
@@ -292,26 +310,97 @@ def _nearest_feasible(x0, normals, offsets, *, iterations=200):
             x_new = y + gap[..., None] * n
             incr[..., i, :] = y - x_new
             x = x_new
+        if np.max(np.abs(x - x_start), initial=0.0) <= tol:
+            break
     return x, (np.einsum("...mj,...j->...m", normals, x) - offsets).min(axis=-1)
 
 
-def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, screw_edge_distance):
-    """Screw apertures on each lateral face next to each real wall it meets.
+def _reach_wall(apex, pe, a, nl, n_axis, depth, r):
+    """Half-planes (normals (..., 3, 3), offsets (..., 3)) of the outer face's plane where a screw
+    along ``a`` from the point meets the wall of the lateral edge apex -> pe inside its outline.
+
+    The wall's plane holds the lateral edge and the node axis: its end at this joint is the axis
+    through the apex, its bottom the line through ``apex - depth n`` along the net edge (where
+    the lateral edge ends, ``pe = apex + lambda (edge) - depth n``). The screw meets the plane
+    at ``hit(c) = c + s(c) a`` (s affine in c), so each condition is affine in c: s >= 0 (the
+    screw runs towards the wall), hit at least r from the wall's end and from its bottom. Normals
+    are taken in the face's plane (normal ``nl``) and scaled to unit length.
+    """
+    wn = unit(np.cross(pe - apex, n_axis))
+    wa = np.einsum("...j,...j->...", wn, a)
+    u_w = pe - apex
+    u_w = unit(u_w - np.einsum("...j,...j->...", u_w, n_axis)[..., None] * n_axis)  # from the end, along the wall
+    e_hat = unit(pe - apex + depth * n_axis)  # the net edge
+    m_b = unit(n_axis - np.einsum("...j,...j->...", n_axis, e_hat)[..., None] * e_hat)  # up from the bottom
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # s(c) = wn . (apex - c) / wa;  u_w . (hit - apex) >= r;  m_b . (hit - apex + depth n) >= r
+        g_s = -wn / wa[..., None]
+        g_end = u_w - wn * (np.einsum("...j,...j->...", u_w, a) / wa)[..., None]
+        g_bot = m_b - wn * (np.einsum("...j,...j->...", m_b, a) / wa)[..., None]
+    gs = np.stack([g_s, g_end, g_bot], axis=-2)
+    rhs = np.stack([np.zeros(wa.shape), np.full(wa.shape, r),
+                    r - depth * np.einsum("...j,...j->...", m_b, n_axis)], axis=-1)
+    gs = gs - np.einsum("...mj,...j->...m", gs, nl)[..., None] * nl[..., None, :]
+    norm = np.linalg.norm(gs, axis=-1)
+    ok = np.isfinite(norm) & (norm > 1e-12)
+    unit_g = np.where(ok[..., None], gs / np.where(ok, norm, 1.0)[..., None], 0.0)
+    offs = np.einsum("...mj,...j->...m", unit_g, apex) + rhs / np.where(ok, norm, 1.0)
+    # a wall parallel to the screw (wa = 0) is never met: the half-plane 0 . x >= 1, empty
+    return unit_g, np.where(ok, offs, 1.0)
+
+
+def _lines(lines):
+    """Half-planes n . x >= b from (a, b, inside, margin) lines: a radius ``margin`` inside a -> b."""
+    normals = np.stack([_in_plane_normal(a, b, c) for a, b, c, _ in lines], axis=-2)
+    offsets = np.stack([np.einsum("...j,...j->...", n, a) + m
+                        for (a, _, _, m), n in zip(lines, np.moveaxis(normals, -2, 0))], axis=-1)
+    return normals, offsets
+
+
+def _place(design, a, outer, inner, *, apex, pe, nl, n_axis, thickness, depth, r, extra=None):
+    """The nearest place to ``design`` where an aperture along ``a`` fits (its centre on the outer
+    face), its smallest slack (>= 0: it fits) and the hole's length through the face; ``extra``:
+    more half-planes (normals (..., m, 3), offsets (..., m))."""
+    cos = np.einsum("...j,...j->...", a, -nl)  # the screw must enter the cup through the face
+    through = thickness / np.where(cos > 1e-6, cos, 1.0)
+    exit_shift = -through[..., None] * a  # the inner triangle moved back onto the outer face's plane
+    n_out, b_out = _lines(outer)
+    n_in, b_in = _lines([(p + exit_shift, q + exit_shift, i + exit_shift, m) for p, q, i, m in inner])
+    n_w, b_w = _reach_wall(apex, pe, a, nl, n_axis, depth, r)
+    normals, offsets = [n_out, n_in, n_w], [b_out, b_in, b_w]
+    if extra is not None:
+        normals.append(extra[0])
+        offsets.append(extra[1])
+    c, slack = _nearest_feasible(design, np.concatenate(normals, axis=-2), np.concatenate(offsets, axis=-1))
+    return c, np.where(cos > 1e-6, slack, -np.inf), through
+
+
+def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, screw_edge_distance,
+               screws_per_wall=1, depth):
+    """Screw apertures on each lateral face next to each real wall it meets (``screws_per_wall``
+    next to each, at :func:`screw_positions`).
 
     The printed face is the flat plate of thickness t between the lateral face's outer
     triangle and its inner (offset) triangle. An aperture is a hole of the screw's diameter
-    along the face normal through that plate. Its design place is ``SCREW_POSITION`` along its
-    lateral edge, ``screw_edge_distance`` into the face; it goes to the nearest place where it
-    fits:
+    through that plate, along the face normal. Its design place is at a fraction of its lateral
+    edge (:func:`screw_positions`), ``screw_edge_distance`` into the face; it goes to the
+    nearest place where it fits:
 
-    * its circle inside the outer triangle and inside the inner triangle (a radius from the
-      lateral edges, the folds where the face continues into its neighbours: at a sharp fold
-      the inner lateral edge lies well inside the outer one, and between them the shell is a
-      solid wedge, not the face's plate);
+    * its circle inside the outer triangle and, where the screw leaves the plate, inside the
+      inner triangle (a radius from the lateral edges, the folds where the face continues into
+      its neighbours: at a sharp fold the inner lateral edge lies well inside the outer one,
+      and between them the shell is a solid wedge, not the face's plate);
     * ``screw_edge_distance`` of material towards the free base edge;
-    * a diameter of material from the face's other aperture (centres two diameters apart).
+    * its screw meets the wall of its lateral edge inside the cup, a radius from the wall's end
+      on the node axis and from the cup's base (:func:`_reach_wall`; the wall's own outline is
+      checked again by its pilot hole);
+    * a diameter of material from the face's apertures placed before it (centres two diameters
+      apart: it is placed beyond the half-plane two diameters from each, on its side).
 
-    It is dropped only when no place on the face meets these.
+    Where no place on the face lets a screw along the face normal reach its wall (a face nearly
+    square to its wall: a panel corner of a few degrees), the screw is set square to the wall
+    instead, through the face at an angle (its hole is then longer than t), under the same
+    rules. An aperture is dropped only when neither fits.
 
     Returns the apertures (Holes per group and side), the screws for the pilot holes
     ``(edge ids, centres, axes, vertex ids)`` and the number of apertures that do not fit.
@@ -320,46 +409,77 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
     wall_pilots = []
     dropped = 0
     r = 0.5 * screw_diameter
-    for rows, k, nl, apex, p, q_apex, q in face_data:
+    for rows, k, nl, apex, p, q_apex, q, n_axis in face_data:
         eg = edge_of_side[rows, :k]
         apex_b = np.broadcast_to(apex[:, None], p.shape)
         q_apex_b = np.broadcast_to(q_apex[:, None], q.shape)
-        shift = thickness * nl  # from the inner face's plane to the outer's
-        # face s spans lateral edges s and s+1; hole next to edge s (side 0) and s+1 (side 1)
-        for side in (0, 1):
+        n_b = np.broadcast_to(n_axis[:, None], p.shape)
+        kept = []  # (centres, kept) of the face's apertures placed so far
+        positions = screw_positions(screws_per_wall)
+        # face s spans lateral edges s and s+1; holes next to edge s (side 0) and s+1 (side 1)
+        for side, fraction in [(side, f) for i in range(screws_per_wall) for side in (0, 1)
+                               for f in (positions[side][i],)]:
             es = eg if side == 0 else np.roll(eg, -1, axis=1)  # lateral edge index s or s+1
             pe = p if side == 0 else np.roll(p, -1, axis=1)
             other = np.roll(p, -1, axis=1) if side == 0 else p
             qe = q if side == 0 else np.roll(q, -1, axis=1)
             qo = np.roll(q, -1, axis=1) if side == 0 else q
             w = _in_plane_normal(apex_b, pe, other)  # into the outer face from its lateral edge
-            design = apex_b + SCREW_POSITION[side] * (pe - apex_b) + screw_edge_distance * w
-            # the half-planes n . x >= b of the outer face's plane where the aperture's centre fits
-            lines = [(apex_b, pe, other, r), (apex_b, other, pe, r), (pe, other, apex_b, screw_edge_distance),
-                     (q_apex_b + shift, qe + shift, qo + shift, r), (q_apex_b + shift, qo + shift, qe + shift, r),
-                     (qe + shift, qo + shift, q_apex_b + shift, r)]
-            normals = np.stack([_in_plane_normal(a, b, c) for a, b, c, _ in lines], axis=-2)
-            offsets = np.stack([np.einsum("gkj,gkj->gk", n, a) + m
-                                for (a, _, _, m), n in zip(lines, np.moveaxis(normals, -2, 0))], axis=-1)
-            c, slack = _nearest_feasible(design, normals, offsets)
-            fits = slack >= -1e-9 * screw_diameter
-            axis = -nl
-            if side == 0:
-                c_first, kept_first = c, (es >= 0) & fits
-            else:  # a narrow face: keep a diameter of material between its two apertures
-                fits &= ~(kept_first & (np.linalg.norm(c - c_first, axis=-1) < 4.0 * r))
+            design = apex_b + fraction * (pe - apex_b) + screw_edge_distance * w
+            outer = [(apex_b, pe, other, r), (apex_b, other, pe, r), (pe, other, apex_b, screw_edge_distance)]
+            inner = [(q_apex_b, qe, qo, r), (q_apex_b, qo, qe, r), (qe, qo, q_apex_b, r)]
+            geo = dict(apex=apex_b, pe=pe, nl=nl, n_axis=n_b, thickness=thickness, depth=depth, r=r)
+            tol = -1e-9 * screw_diameter
+            wn = unit(np.cross(pe - apex_b, n_b))
+            square = -np.sign(np.einsum("gkj,gkj->gk", wn, design - apex_b))[..., None] * wn
+
+            def placed(extra=None):
+                """Along the face normal, else square to the wall (from the face's side of it)."""
+                c, slack, through = _place(design, -nl, outer, inner, extra=extra, **geo)
+                axis = -nl
+                if np.any(slack < tol):
+                    c2, slack2, through2 = _place(design, square, outer, inner, extra=extra, **geo)
+                    use = (slack < tol) & (slack2 >= tol)
+                    c, slack, through = (np.where(use[..., None], c2, c), np.where(use, slack2, slack),
+                                         np.where(use, through2, through))
+                    axis = np.where(use[..., None], square, axis)
+                return c, slack, through, axis
+
+            c, slack, through, axis = placed()
+            clash = np.zeros(slack.shape, bool)
+            for c_prev, kept_prev in kept:
+                clash |= kept_prev & (np.linalg.norm(c - c_prev, axis=-1) < 4.0 * r)
+            if np.any(clash & (slack >= tol)) and kept:
+                # a diameter of material from the apertures already kept: the half-plane beyond each,
+                # two diameters from its centre on the side of this one's place (or design place)
+                away = []
+                for c_prev, kept_prev in kept:
+                    u = c - c_prev
+                    u = np.where((np.linalg.norm(u, axis=-1) > 1e-9 * screw_diameter)[..., None], u, design - c_prev)
+                    u = unit(u - np.einsum("gkj,gkj->gk", u, nl)[..., None] * nl)
+                    away.append((u, np.where(kept_prev, np.einsum("gkj,gkj->gk", u, c_prev) + 4.0 * r, -1.0)))
+                extra = (np.stack([u for u, _ in away], axis=-2), np.stack([b for _, b in away], axis=-1))
+                c2, slack2, through2, axis2 = placed(extra)
+                redo = clash & (slack2 >= tol)
+                c = np.where(redo[..., None], c2, c)
+                slack, through = np.where(redo, slack2, slack), np.where(redo, through2, through)
+                axis = np.where(redo[..., None], axis2, axis)
+            fits = slack >= tol
+            for c_prev, kept_prev in kept:  # a diameter of material between two apertures
+                fits &= ~(kept_prev & (np.linalg.norm(c - c_prev, axis=-1) < 4.0 * r * (1 - 1e-9)))
+            kept.append((c, (es >= 0) & fits))
             dropped += int(((es >= 0) & ~fits).sum())
             real = (es >= 0) & fits
             jj = np.broadcast_to(rows[:, None], es.shape)[real]
             holes.append(Holes.uniform(jj, c[real], axis[real], np.full((int(real.sum()), 2), np.nan),
-                                       diameter=screw_diameter, depth=thickness, kind="screw",
+                                       diameter=screw_diameter, depth=through[real], kind="screw",
                                        fits=fits[real]))
             wall_pilots.append((es[real], c[real], axis[real], np.broadcast_to(verts[rows][:, None], es.shape)[real]))
     return holes, wall_pilots, dropped
 
 
 def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportion, depth, thickness,
-                 screw_diameter, screw_edge_distance) -> tuple[Joints, Holes, int, int]:
+                 screw_diameter, screw_edge_distance, screws_per_wall=1) -> tuple[Joints, Holes, int, int]:
     """The joints at every vertex with two or more edges and the walls' pilot holes.
 
     Parameters
@@ -371,6 +491,9 @@ def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportio
         Wall arrays (see :func:`hexfem.fabrication.holes.pilot_holes`).
     proportion, depth, thickness, screw_diameter, screw_edge_distance : float
         lambda, d, shell thickness, aperture diameter and inset [m].
+    screws_per_wall : int
+        Apertures of each lateral face next to each real wall it meets (1 to
+        ``MAX_SCREWS_PER_WALL``).
 
     Returns
     -------
@@ -385,7 +508,8 @@ def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportio
     points, point_offsets, triangles, tri_offsets, solid_volume = _triangles(ksides, out_points)
     holes, screws, dropped = _apertures(face_data, edge_of_side, verts, thickness=thickness,
                                         screw_diameter=screw_diameter,
-                                        screw_edge_distance=screw_edge_distance)
+                                        screw_edge_distance=screw_edge_distance, screws_per_wall=screws_per_wall,
+                                        depth=depth)
     jholes = Holes.concat(holes)
     hole_vol = np.bincount(jholes.part, weights=jholes.removed_volume, minlength=len(verts))
     joints = Joints(

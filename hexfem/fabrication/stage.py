@@ -41,7 +41,7 @@ from ..defaults import HOLE_DIAMETER_M
 from ..errors import GeometryWarning, InputError
 from ..net.geometry import check_closed_surface
 from .holes import Holes, drop_clashing, wall_bolt_holes
-from .joints import Joints, build_joints
+from .joints import Joints, build_joints, screw_positions
 from ..materials import Material, as_material
 from .axes import AXES, NodeAxes, node_axes
 from .normals import AVERAGING, averaged_normals, deviation_error
@@ -262,6 +262,7 @@ def fabricate(
     screw_diameter: float = 0.004,
     edge_distance: float = 0.02,
     screw_edge_distance: float | None = None,
+    screws_per_wall: int = 1,
     holes_per_edge: int = 2,
     edev_limit: float = 0.004,
     axes: str = "offset",
@@ -300,6 +301,9 @@ def fabricate(
     screw_edge_distance : float, optional
         Distance of joint apertures from the joint's lateral edge [m]; default
         ``2.5 * screw_diameter``.
+    screws_per_wall : int
+        Screws from each lateral face of a joint into each wall it meets (1 to 3; 2 gives every
+        box a joint screw group that is not on one line).
     holes_per_edge : int
         Bolt holes per edge on each panel and on each wall (0 for none).
     edev_limit : float
@@ -357,6 +361,8 @@ def fabricate(
     if isinstance(holes_per_edge, bool) or not isinstance(holes_per_edge, (int, np.integer)) or holes_per_edge < 0:
         raise InputError(f"holes_per_edge={holes_per_edge!r} is not allowed; give an integer >= 0")
     holes_per_edge = int(holes_per_edge)
+    screw_positions(screws_per_wall)  # refuses a count outside 1..MAX_SCREWS_PER_WALL
+    screws_per_wall = int(screws_per_wall)
     axes = choice("axes", axes, AXES)
     averaging = choice("averaging", averaging, AVERAGING)
     wall_normal = choice("wall_normal", wall_normal, WALL_NORMALS)
@@ -421,7 +427,7 @@ def fabricate(
     t0 = time.perf_counter()
     joints, pilots, drop_joint, drop_pilot = build_joints(
         mesh, node.directions, walls, proportion=joint_proportion, depth=joint_depth, thickness=joint_thickness,
-        screw_diameter=screw_diameter, screw_edge_distance=screw_edge_distance,
+        screw_diameter=screw_diameter, screw_edge_distance=screw_edge_distance, screws_per_wall=screws_per_wall,
     )
     timings["joints_s"] = time.perf_counter() - t0
     pilots, clash = drop_clashing(pilots, bolts)
@@ -451,6 +457,7 @@ def fabricate(
         "screw_diameter": screw_diameter,
         "edge_distance": edge_distance,
         "screw_edge_distance": screw_edge_distance,
+        "screws_per_wall": screws_per_wall,
         "holes_per_edge": holes_per_edge,
         "edev_limit": edev_limit,
         "axes": axes,

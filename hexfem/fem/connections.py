@@ -12,7 +12,9 @@ Capacities (each with its source; values that are not table values are labelled 
   plywood (8.20) f_h,k = 0.11 (1 - 0.01 d) rho_k [N/mm2, d in mm], the same in every
   direction (8.5.1.3), and the bolt's yield moment (8.30) M_y,Rk = 0.3 f_u,k d^2.6 [N mm];
   the rope effect is taken as zero (conservative). Axially: the washer's bearing
-  3 f_c,90,k A_washer (8.5.2(2)), ISO 7089 washers. Design values k_mod R_k / gamma_M,
+  3 f_c,90,k A_washer (8.5.2(2)) with washers of outside diameter 3 d, the least EN 1995-1-1
+  10.4.3(2) allows under the head and nut of a bolt in timber (thickness at least 0.3 d; the
+  plain ISO 7089 washers of 2 d do not meet it). Design values k_mod R_k / gamma_M,
   gamma_M = 1.3 for connections (Table 2.3), k_mod of plywood by service class and the
   combination's shortest load duration (Table 3.1). Lateral and axial together by the
   quadratic interaction (8.28) (EN 1995-1-1 gives it for nails and screws, 8.3.3 / 8.7.3:
@@ -61,14 +63,16 @@ BOLT_CLASSES = {
     "8.8": {"f_yb": 640e6, "f_ub": 800e6, "alpha_v": 0.6},
     "10.9": {"f_yb": 900e6, "f_ub": 1000e6, "alpha_v": 0.5},
 }
+#: EN 1995-1-1 10.4.3(2): washers under the head and nut of a bolt in timber have a diameter (or
+#: side) of at least 3 d and a thickness of at least 0.3 d.
+WASHER_DIAMETER_FACTOR = 3.0
 #: Metric coarse bolts: nominal d, stress area A_s (ISO 898-1 Table 4), the fine clearance hole
-#: (ISO 273) and the outside diameter of the plain washer (ISO 7089), all in m / m2.
+#: (ISO 273) and the outside diameter of the washer (3 d, EN 1995-1-1 10.4.3(2)), all in m / m2.
 BOLT_SIZES = {
-    "M5": {"d": 0.005, "A_s": 14.2e-6, "clearance": 0.0053, "washer": 0.010},
-    "M6": {"d": 0.006, "A_s": 20.1e-6, "clearance": 0.0064, "washer": 0.012},
-    "M8": {"d": 0.008, "A_s": 36.6e-6, "clearance": 0.0084, "washer": 0.016},
-    "M10": {"d": 0.010, "A_s": 58.0e-6, "clearance": 0.0105, "washer": 0.020},
-    "M12": {"d": 0.012, "A_s": 84.3e-6, "clearance": 0.013, "washer": 0.024},
+    size: {"d": d, "A_s": a_s, "clearance": clearance, "washer": WASHER_DIAMETER_FACTOR * d}
+    for size, d, a_s, clearance in (("M5", 0.005, 14.2e-6, 0.0053), ("M6", 0.006, 20.1e-6, 0.0064),
+                                    ("M8", 0.008, 36.6e-6, 0.0084), ("M10", 0.010, 58.0e-6, 0.0105),
+                                    ("M12", 0.012, 84.3e-6, 0.013))
 }
 
 
@@ -260,25 +264,75 @@ def bolt_forces(force, moment, bolts, *, along, toward_a, top_z: float, bottom_z
     return shear, tension
 
 
-def screw_forces(force, moment, screws, centre) -> tuple[np.ndarray, np.ndarray]:
-    """Forces (n, 3) on the screws of a box at its joint (the least-norm elastic group) and the moment
-    (3,) the screws cannot take (about the line through two screws; zero for three or more).
+#: A screw group takes a moment about an axis only where its lever about it is at least this
+#: fraction of its largest (eigenvalues of the group's polar tensor): screws on (or nearly on) one
+#: line leave the moment about that line to cup bearing (:func:`screw_forces`).
+WEAK_AXIS_RATIO = 1e-2
 
-    ``force`` and ``moment`` (about ``centre``) are what the box passes into the joint.
+
+def screw_forces(force, moment, screws, centre, *, axis=None, face=None) -> tuple[np.ndarray, dict]:
+    """Forces (n, 3) on the screws of a box at its joint, and how the moment they cannot take as a
+    group is carried.
+
+    ``force`` and ``moment`` (about ``centre``) are what the box passes into the joint. The screws
+    act as a rigid elastic group: each takes F / n plus omega x r_i (r_i from the group's centre,
+    omega = J^-1 M with J = sum(|r|^2 I - r r^T)), over the axes about which the group has a lever
+    (eigenvalues of J at least ``WEAK_AXIS_RATIO`` of the largest). About the others (the line
+    through two screws; every axis for one screw) the moment goes to **cup bearing**: the box's face
+    presses on the joint's face at its far corner and the screws pull, a couple of lever z (the
+    distance in the face from the line through the screws' centre along the moment to the face's
+    nearer far corner, the shorter of the two sides: conservative), so each screw takes a tension
+    M / (z n) along ``axis`` on top of its shear. A moment about the screws' own axis with one screw
+    (torsion nothing resists) or no lever is not carried: infinite forces.
+
+    Parameters
+    ----------
+    axis : (3,), optional
+        The screws' direction (the face's inward normal); needed when the group leaves a moment.
+    face : (3, 3), optional
+        The outer triangle of the joint face the screws pass through (contact lever).
+
+    Returns
+    -------
+    forces : (n, 3)
+    contact : dict
+        'moment_nm' (the moment left to bearing, in the face's plane), 'torsion_nm' (about the
+        screws' axis, not carried), 'lever_m', 'tension_n' (total).
     """
     screws = np.asarray(screws, float).reshape(-1, 3)
     n = len(screws)
     if n == 0:
         raise InputError("a box meets its joint without a screw")
-    cs = screws.mean(axis=0)  # moments about the screws' centre: what they cannot take is along their line
-    moment = np.asarray(moment, float) - np.cross(cs - np.asarray(centre, float), np.asarray(force, float))
+    F = np.asarray(force, float)
+    cs = screws.mean(axis=0)  # moments about the screws' centre
+    M = np.asarray(moment, float) - np.cross(cs - np.asarray(centre, float), F)
     r = screws - cs
-    A = np.zeros((6, 3 * n))
-    for i in range(n):
-        A[:3, 3 * i : 3 * i + 3] = np.eye(3)
-        x, y, zz = r[i]
-        A[3:, 3 * i : 3 * i + 3] = [[0, -zz, y], [zz, 0, -x], [-y, x, 0]]
-    b = np.concatenate([np.asarray(force, float), np.asarray(moment, float)])
-    f = np.linalg.lstsq(A, b, rcond=None)[0]
-    left = b - A @ f
-    return f.reshape(n, 3), left[3:]
+    J = np.sum(r * r) * np.eye(3) - r.T @ r
+    lam, vec = np.linalg.eigh(J)
+    strong = lam >= WEAK_AXIS_RATIO * lam.max() if lam.max() > 0 else np.zeros(3, bool)
+    comp = vec.T @ M
+    omega = vec[:, strong] @ (comp[strong] / lam[strong])
+    f = F / n + np.cross(omega, r)
+    left = vec[:, ~strong] @ comp[~strong]
+    contact = {"moment_nm": 0.0, "torsion_nm": 0.0, "lever_m": None, "tension_n": 0.0}
+    if np.linalg.norm(left) <= 1e-12 * max(1.0, np.linalg.norm(M)):
+        return f, contact
+    if axis is None or face is None:
+        raise InputError("a screw group that leaves a moment to cup bearing needs its axis and face")
+    nh = np.asarray(axis, float) / np.linalg.norm(axis)
+    torsion = float(left @ nh)
+    m_p = left - torsion * nh
+    contact["torsion_nm"] = abs(torsion)
+    contact["moment_nm"] = float(np.linalg.norm(m_p))
+    if abs(torsion) > 1e-9 * max(1.0, np.linalg.norm(M)):
+        return np.full_like(f, np.inf), contact
+    lh = m_p / np.linalg.norm(m_p)
+    arm = np.cross(np.asarray(face, float) - cs, nh) @ lh  # signed lever of each face corner about the line
+    z = float(min(arm.max(), -arm.min()))
+    contact["lever_m"] = z
+    if z <= 0:
+        return np.full_like(f, np.inf), contact
+    t = contact["moment_nm"] / z
+    contact["tension_n"] = t
+    sign = np.where(f @ nh >= 0, 1.0, -1.0)
+    return f + (t / n) * sign[:, None] * nh, contact

@@ -112,24 +112,49 @@ def _geometry(fab, boxes):
                         "top_z": float((top - c) @ z_hat), "bottom_z": float((bottom - c) @ z_hat)}
     joints = fab.parts.joints
     jh = joints.holes
+    pil = wh.kind == "pilot"
+    pilot_part, pilot_centre = np.asarray(wh.part[pil]), np.asarray(wh.center[pil], float)
     screws = {}
+    unjoined = 0
     for jj, v in enumerate(np.asarray(joints.vertex)):
         sel = np.flatnonzero((jh.kind == "screw") & (jh.part == jj))
         if sel.size == 0:
             continue
         pts = np.asarray(jh.center[sel], float)
-        _, face_of = joints.lateral_faces(jj, pts)
+        nl, face_of = joints.lateral_faces(jj, pts)
         k = int(joints.sides[jj])
+        jp = joints.points[joints.point_offsets[jj]: joints.point_offsets[jj + 1]]
+        joined = np.zeros(len(pts), bool)
         for s in np.unique(face_of):
             e1, e2 = joints.edge_of_side[jj, s], joints.edge_of_side[jj, (s + 1) % k]
             real = [e for e in (e1, e2) if e >= 0]
+            # a screw joins a wall only where that wall (of its face) has its pilot hole on the screw's axis
+            on = face_of == s
+            joined[on] = _reaches_pilot(pts[on], np.asarray(jh.axis[sel][on], float),
+                                        0.5 * np.asarray(jh.diameter[sel][on], float), real, pilot_part, pilot_centre)
             cand = set(ef[real[0]]) - {-1}
             for e in real[1:]:
                 cand &= set(ef[e]) - {-1}
+            face = np.array([jp[0], jp[1 + s], jp[1 + (s + 1) % k]])
             for b in cand:
-                screws.setdefault((int(v), int(b)), []).append(pts[face_of == s])
-    screws = {k: np.concatenate(v) for k, v in screws.items()}
-    return rows, screws, centres
+                screws.setdefault((int(v), int(b)), []).append((pts[on & joined], -nl[s], face))
+        unjoined += int((~joined).sum())
+    # per box at a joint: its joined screws, and the face holding most of them (axis, outer triangle)
+    screws = {k: (np.concatenate([x[0] for x in v]), *max(v, key=lambda x: len(x[0]))[1:])
+              for k, v in screws.items() if sum(len(x[0]) for x in v)}
+    return rows, screws, centres, unjoined
+
+
+def _reaches_pilot(centres, axes, radii, edges, pilot_part, pilot_centre) -> np.ndarray:
+    """Per screw (centre, axis, radius): does a pilot hole of one of ``edges``' walls lie on its axis
+    (closer to it than the screw's radius)?"""
+    on = np.isin(pilot_part, edges)
+    if not on.any():
+        return np.zeros(len(centres), bool)
+    rel = pilot_centre[on][None, :, :] - centres[:, None, :]  # (S, P, 3)
+    along = np.einsum("spj,sj->sp", rel, axes)
+    off = np.linalg.norm(rel - along[..., None] * axes[:, None, :], axis=-1)
+    return np.any((off < radii[:, None]) & (along > 0), axis=1)
 
 
 def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class: str = "8.8") -> JointCheck:
@@ -151,7 +176,7 @@ def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class
     t0 = time.perf_counter()
     if not solutions:
         raise InputError("the joint check needs at least one solution")
-    rows, screws, centres = _geometry(fab, boxes)
+    rows, screws, centres, unjoined = _geometry(fab, boxes)
     first = next(iter(solutions.values()))[0]
     cuts = box_cuts(boxes, first, bolt_centres=centres)
     ply = float(fab.parts.walls.thickness)
@@ -203,17 +228,21 @@ def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class
             v, b = int(cf.pair_vertex[k]), int(cf.pair_box[k])
             rec = joints_out.setdefault(v, {"vertex": v, "boxes": [], "screw_utilisation": 0.0})
             entry = {"box": b, "force_n": cf.pair_force[k].tolist(), "moment_nm": cf.pair_moment[k].tolist()}
-            pts = screws.get((v, b))
-            if pts is None:
+            group = screws.get((v, b))
+            if group is None:
                 entry["screws"] = 0
-                entry["note"] = "no screw joins this box to the joint: its force is taken as borne by contact"
+                entry["note"] = "no screw joins this box to the joint (none reaches a pilot hole in its walls)"
                 su = 0.0 if np.linalg.norm(cf.pair_force[k]) == 0 else np.inf
             else:
-                f, left = screw_forces(cf.pair_force[k], cf.pair_moment[k], pts, net.vertices[v])
+                pts, axis, face = group
+                f, contact = screw_forces(cf.pair_force[k], cf.pair_moment[k], pts, net.vertices[v], axis=axis,
+                                          face=face)
                 mag = np.linalg.norm(f, axis=1)
                 su = float(mag.max() / jcap.f_b_rd)
                 entry |= {"screws": int(len(pts)), "screw_force_n": mag.tolist(),
-                          "moment_by_contact_nm": float(np.linalg.norm(left)), "utilisation": su}
+                          "moment_by_contact_nm": contact["moment_nm"], "contact_lever_m": contact["lever_m"],
+                          "contact_tension_n": contact["tension_n"], "torsion_not_carried_nm": contact["torsion_nm"],
+                          "utilisation": su}
             rec["boxes"].append(entry)
             rec["screw_utilisation"] = max(rec["screw_utilisation"], su)
         for i_j, v in enumerate(cf.joint_vertex):
@@ -250,6 +279,7 @@ def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class
                                                          "source": PLYWOOD_CONNECTION.source,
                                                          "ply_thickness_m": ply},
                        "joint": jcap.to_dict(), "hole_diameter_m": hole},
+        "screws_without_pilot": unjoined,
         "by_combination": by_comb,
         "governing": {"combination": gname, "vertex": g["governing_vertex"], "utilisation": g["utilisation"],
                       "governed_by": what, "edge": g["governing_edge"],
