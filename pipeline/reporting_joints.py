@@ -111,8 +111,10 @@ def box_joint_section(jc, net, out: Path, view_size=(800, 600)) -> Section:
         "by bolt tension and contact of the plies at the wall edge on the compressed side; friction not "
         "counted). Screws: each box meets its joint by the screws of its face of the printed cup "
         f"({fmt(j['screw_diameter_m'] * 1e3)} mm screws in a {fmt(j['joint_thickness_m'] * 1e3)} mm PETG "
-        "shell), an elastic screw group; a moment about the line through a box's two screws is borne by the "
-        "cup's edges on the walls (its size is listed, it is not checked). A joint's utilisation is the "
+        "shell) that reach a pilot hole in its walls, a rigid elastic group over the axes it has a lever "
+        "about; the moment about the line through its screws is checked as cup bearing (the face pressing at "
+        "its far corner, the screws in tension; torsion about a single screw is not carried). "
+        f"Screws without a pilot hole (not counted): {s.get('screws_without_pilot', 0)}. A joint's utilisation is the "
         "largest of its screws and of the bolts nearest to it on its edges; the check is the largest over "
         "all joints and ULS combinations. Not modelled: the joints' and bolts' flexibility (the global model "
         "joins everything rigidly, so the forces are shared as a rigid structure shares them), slip in the "
@@ -127,7 +129,7 @@ def box_joint_section(jc, net, out: Path, view_size=(800, 600)) -> Section:
          f"F_v,Rd {fmt(b['f_v_rd_n'])} N per shear plane, F_t,Rd {fmt(b['f_t_rd_n'])} N"),
         ("bolt in plywood (EN 1995-1-1 (8.6), (8.20), (8.30), gamma_M = 1.3)",
          f"F_v,Rd {fmt(b['f_lat_rd_n'])} N (mode {b['johansen_mode']}, k_mod {fmt(b['k_mod'])}, f_h,k "
-         f"{fmt(b['f_h_k_pa'] / 1e6)} MPa), washer bearing F_ax,Rd {fmt(b['f_ax_rd_n'])} N (ISO 7089)"),
+         f"{fmt(b['f_h_k_pa'] / 1e6)} MPa), washer bearing F_ax,Rd {fmt(b['f_ax_rd_n'])} N (washers of 3 d, EN 1995-1-1 10.4.3)"),
         ("plywood values (assumptions)", ply["source"]),
         ("PETG around a screw (assumption)", f"F_b,Rd {fmt(j['f_b_rd_n'])} N = f_b,k / gamma_M x d x t; "
                                              f"{j['source']}"),
@@ -138,12 +140,13 @@ def box_joint_section(jc, net, out: Path, view_size=(800, 600)) -> Section:
     if jrec is not None:
         jrows = tuple((str(e["box"]), _vec(e["force_n"]), fmt(_norm(e["force_n"])), _vec(e["moment_nm"]),
                        fmt(e.get("screws", 0)), ", ".join(fmt(f) for f in e.get("screw_force_n", [])) or "-",
-                       fmt(e.get("moment_by_contact_nm", 0.0)), fmt(e.get("utilisation", 0.0)))
+                       fmt(e.get("moment_by_contact_nm", 0.0)), fmt(e.get("contact_tension_n", 0.0)),
+                       fmt(e.get("utilisation", 0.0)))
                       for e in jrec["boxes"])
         tables.append((f"the governing joint (vertex {g['vertex']}, {comb}): what each box passes into it "
                        "(global axes; moment about the vertex)",
                        ("box", "force [N]", "|F| [N]", "moment [N m]", "screws", "screw forces [N]",
-                        "moment by contact [N m]", "utilisation"), jrows))
+                        "moment by cup bearing [N m]", "its screw tension [N]", "utilisation"), jrows))
     worst = sorted((e for e in s["edges"] if e["utilisation"] is not None), key=lambda e: -e["utilisation"])[:8]
     erows = tuple((str(e["edge"]), f"{e['boxes'][0]} / {e['boxes'][1]}", _vec(e["force_local_n"]),
                    _vec(e["moment_local_nm"]), ", ".join(fmt(v) for v in e["bolt_shear_n"]),

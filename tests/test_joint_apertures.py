@@ -17,7 +17,8 @@ free base edge, and the screw meets its wall (the vertical plane of u_k and z) a
 from the axis and above the wall's bottom z = -D; where the screw along the face normal cannot,
 a screw square to the wall. The nearest place is found here by enumerating the candidates of a
 2-D projection onto a polygon (the point itself, its projections onto each line, the lines'
-intersections), not by the code's alternating projections. An upper bound of the largest screw:
+intersections) point by point in the face's 2-D frame (the code does the same in 3-D, vectorised;
+the half-planes here come from the hand geometry, not from the code). An upper bound of the largest screw:
 the inner triangle shrunk by d/2 is a wedge whose tip lies at Y = 2 t D / a + d / (2 sin beta)
 (beta its half apex angle), which must stay e = 2.5 d above the base: d_max =
 (S - 2 t D / a) / (2.5 + 1 / (2 sin beta)); the largest itself by bisection on the hand's polygon.
@@ -245,3 +246,11 @@ def test_two_screws_per_wall():
         assert np.sum(np.all(np.abs(got - [abs(x[0]), x[1]]) < 1e-7, axis=1)) == 3, (fraction, got, x)
     with pytest.raises(InputError, match="screws_per_wall=4"):
         J.screw_positions(4)
+
+
+@pytest.mark.parametrize("bad", [0, 4, 1.5])
+def test_screws_per_wall_is_checked(bad):
+    from pipeline.scene import scene_from_dict
+
+    with pytest.raises(InputError, match="screws_per_wall"):
+        scene_from_dict({"name": "x", "fabricate": {"screws_per_wall": bad}})

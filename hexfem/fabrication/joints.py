@@ -294,25 +294,40 @@ def _in_plane_normal(a, b, toward):
     return unit(n - np.einsum("...j,...j->...", n, e)[..., None] * e)
 
 
-def _nearest_feasible(x0, normals, offsets, *, iterations=400, tol=1e-12):
-    """The point nearest to x0 (..., 3) of the half-planes n_i . x >= b_i (normals (..., m, 3) in x0's
-    plane, offsets (..., m)), by Dykstra's alternating projections (until a sweep moves no point by
-    more than ``tol`` m), and its smallest slack."""
-    x = x0.copy()
-    incr = np.zeros(normals.shape)
+def _nearest_feasible(x0, normals, offsets, plane_normal):
+    """The point nearest to x0 (..., 3) of the half-planes n_i . x >= b_i in x0's plane (normal
+    ``plane_normal`` (..., 3); n_i (..., m, 3) unit vectors in it or zero, offsets (..., m)), and its
+    smallest slack (< 0: the half-planes have no common point; x0 is then returned).
+
+    Exact: the nearest point of a convex polygon is x0 itself, its projection onto one side's line
+    or the meeting point of two (the candidates are checked and the nearest feasible one kept).
+    """
+    shape = x0.shape[:-1]
     m = normals.shape[-2]
-    for _ in range(iterations):
-        x_start = x
-        for i in range(m):
-            y = x + incr[..., i, :]
-            n = normals[..., i, :]
-            gap = np.maximum(offsets[..., i] - np.einsum("...j,...j->...", n, y), 0.0)
-            x_new = y + gap[..., None] * n
-            incr[..., i, :] = y - x_new
-            x = x_new
-        if np.max(np.abs(x - x_start), initial=0.0) <= tol:
-            break
-    return x, (np.einsum("...mj,...j->...m", normals, x) - offsets).min(axis=-1)
+    x = x0.reshape(-1, 3)
+    nn, bb = normals.reshape(-1, m, 3), offsets.reshape(-1, m)
+    pn = np.broadcast_to(plane_normal, x0.shape).reshape(-1, 3)
+    cands = [x[:, None, :], x[:, None, :] + (bb - np.einsum("pmj,pj->pm", nn, x))[..., None] * nn]
+    i, j = np.triu_indices(m, 1)
+    A = np.stack([nn[:, i], nn[:, j], np.broadcast_to(pn[:, None, :], nn[:, i].shape)], axis=-2)  # (P, q, 3, 3)
+    rhs = np.stack([bb[:, i], bb[:, j], np.broadcast_to(np.einsum("pj,pj->p", pn, x)[:, None], bb[:, i].shape)], -1)
+    det = np.linalg.det(A)
+    ok = np.abs(det) > 1e-9
+    A = np.where(ok[..., None, None], A, np.eye(3))
+    meet = np.linalg.solve(A, rhs[..., None])[..., 0]
+    cands.append(np.where(ok[..., None], meet, np.nan))
+    c = np.concatenate(cands, axis=1)  # (P, C, 3)
+    slack = (np.einsum("pmj,pcj->pcm", nn, c) - bb[:, None, :]).min(axis=-1)
+    tol = 1e-12 * max(1.0, float(np.nanmax(np.abs(x), initial=1.0)))
+    feasible = np.nan_to_num(slack, nan=-np.inf) >= -tol
+    dist = np.where(feasible, np.linalg.norm(c - x[:, None, :], axis=-1), np.inf)
+    best = np.argmin(dist, axis=1)
+    rows = np.arange(len(x))
+    found = np.isfinite(dist[rows, best])
+    out = np.where(found[:, None], c[rows, best], x)
+    out_slack = np.where(found, np.maximum(slack[rows, best], 0.0),
+                         np.nan_to_num(slack, nan=-np.inf).max(axis=1).clip(max=-tol * 2))
+    return out.reshape(*shape, 3), out_slack.reshape(shape)
 
 
 def _reach_wall(apex, pe, a, nl, n_axis, depth, r):
@@ -371,7 +386,7 @@ def _place(design, a, outer, inner, *, apex, pe, nl, n_axis, thickness, depth, r
     if extra is not None:
         normals.append(extra[0])
         offsets.append(extra[1])
-    c, slack = _nearest_feasible(design, np.concatenate(normals, axis=-2), np.concatenate(offsets, axis=-1))
+    c, slack = _nearest_feasible(design, np.concatenate(normals, axis=-2), np.concatenate(offsets, axis=-1), nl)
     return c, np.where(cos > 1e-6, slack, -np.inf), through
 
 

@@ -282,22 +282,24 @@ def screw_forces(force, moment, screws, centre, *, axis=None, face=None) -> tupl
     presses on the joint's face at its far corner and the screws pull, a couple of lever z (the
     distance in the face from the line through the screws' centre along the moment to the face's
     nearer far corner, the shorter of the two sides: conservative), so each screw takes a tension
-    M / (z n) along ``axis`` on top of its shear. A moment about the screws' own axis with one screw
-    (torsion nothing resists) or no lever is not carried: infinite forces.
+    M / (z n) along ``axis`` on top of its shear. The part about the screws' own axis (a single
+    screw's torsion, which neither it nor the contact resists) or a moment without a lever is not
+    carried: infinite forces.
 
     Parameters
     ----------
     axis : (3,), optional
-        The screws' direction (the face's inward normal); needed when the group leaves a moment.
+        The screws' (mean) direction; needed when the group leaves a moment.
     face : (3, 3), optional
-        The outer triangle of the joint face the screws pass through (contact lever).
+        The outer triangle of the joint face the screws pass through (its plane and corners give
+        the contact lever).
 
     Returns
     -------
     forces : (n, 3)
     contact : dict
-        'moment_nm' (the moment left to bearing, in the face's plane), 'torsion_nm' (about the
-        screws' axis, not carried), 'lever_m', 'tension_n' (total).
+        'moment_nm' (the moment left to bearing), 'torsion_nm' (about the screws' axis, not
+        carried), 'lever_m', 'tension_n' (total).
     """
     screws = np.asarray(screws, float).reshape(-1, 3)
     n = len(screws)
@@ -320,14 +322,21 @@ def screw_forces(force, moment, screws, centre, *, axis=None, face=None) -> tupl
     if axis is None or face is None:
         raise InputError("a screw group that leaves a moment to cup bearing needs its axis and face")
     nh = np.asarray(axis, float) / np.linalg.norm(axis)
-    torsion = float(left @ nh)
+    face = np.asarray(face, float)
+    nf = np.cross(face[1] - face[0], face[2] - face[0])
+    nf /= np.linalg.norm(nf)
+    # about the screws' own axis: only what the screw group has a lever for (none when it is weak there)
+    torsion = float(left @ nh) if n == 1 else 0.0
     m_p = left - torsion * nh
     contact["torsion_nm"] = abs(torsion)
     contact["moment_nm"] = float(np.linalg.norm(m_p))
     if abs(torsion) > 1e-9 * max(1.0, np.linalg.norm(M)):
         return np.full_like(f, np.inf), contact
+    if contact["moment_nm"] == 0.0:
+        return f, contact
     lh = m_p / np.linalg.norm(m_p)
-    arm = np.cross(np.asarray(face, float) - cs, nh) @ lh  # signed lever of each face corner about the line
+    # the contact pressure acts along the face normal: the couple's lever of each corner about the line
+    arm = np.cross(face - cs, nf) @ lh
     z = float(min(arm.max(), -arm.min()))
     contact["lever_m"] = z
     if z <= 0:

@@ -121,7 +121,7 @@ def _geometry(fab, boxes):
         if sel.size == 0:
             continue
         pts = np.asarray(jh.center[sel], float)
-        nl, face_of = joints.lateral_faces(jj, pts)
+        _, face_of = joints.lateral_faces(jj, pts)
         k = int(joints.sides[jj])
         jp = joints.points[joints.point_offsets[jj]: joints.point_offsets[jj + 1]]
         joined = np.zeros(len(pts), bool)
@@ -137,10 +137,12 @@ def _geometry(fab, boxes):
                 cand &= set(ef[e]) - {-1}
             face = np.array([jp[0], jp[1 + s], jp[1 + (s + 1) % k]])
             for b in cand:
-                screws.setdefault((int(v), int(b)), []).append((pts[on & joined], -nl[s], face))
+                screws.setdefault((int(v), int(b)), []).append((pts[on & joined], np.asarray(jh.axis[sel][on & joined]),
+                                                                face))
         unjoined += int((~joined).sum())
     # per box at a joint: its joined screws, and the face holding most of them (axis, outer triangle)
-    screws = {k: (np.concatenate([x[0] for x in v]), *max(v, key=lambda x: len(x[0]))[1:])
+    screws = {k: (np.concatenate([x[0] for x in v]), np.concatenate([x[1] for x in v]).mean(axis=0),
+                  max(v, key=lambda x: len(x[0]))[2])
               for k, v in screws.items() if sum(len(x[0]) for x in v)}
     return rows, screws, centres, unjoined
 
