@@ -381,7 +381,8 @@ def _place(design, a, outer, inner, *, apex, pe, nl, n_axis, thickness, depth, r
     exit_shift = -through[..., None] * a  # the inner triangle moved back onto the outer face's plane
     n_out, b_out = _lines(outer)
     n_in, b_in = _lines([(p + exit_shift, q + exit_shift, i + exit_shift, m) for p, q, i, m in inner])
-    n_w, b_w = _reach_wall(apex, pe, a, nl, n_axis, depth, r)
+    # the pilot hole keeps its radius from the wall's outline, checked again in the wall (hence the 1e-6)
+    n_w, b_w = _reach_wall(apex, pe, a, nl, n_axis, depth, r * (1 + 1e-6))
     normals, offsets = [n_out, n_in, n_w], [b_out, b_in, b_w]
     if extra is not None:
         normals.append(extra[0])
