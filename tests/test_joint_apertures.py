@@ -47,10 +47,11 @@ D_MAX = (S - Y_APEX_IN) / (2.5 + 1 / (2 * SIN_BETA))
 ANGLES = np.radians([90.0, 210.0, 330.0])
 
 
-def _joint(screw_diameter: float, screws_per_wall: int = 1):
-    """The code's apertures of the joint at the centre of three rhombi (only that joint is built)."""
+def _joint(screw_diameter: float, screws_per_wall: int = 1, at=(0.0, 0.0, 0.0)):
+    """The code's apertures of the joint at the centre of three rhombi (only that joint is built),
+    the net moved by ``at``; centres returned relative to the joint's apex."""
     u = np.column_stack([np.cos(ANGLES), np.sin(ANGLES), np.zeros(3)])
-    v = np.vstack([[0, 0, 0], L * u, L * (u + np.roll(u, -1, axis=0))])
+    v = np.vstack([[0, 0, 0], L * u, L * (u + np.roll(u, -1, axis=0))]) + np.asarray(at)
     net = PolyMesh.from_faces(v, [[0, 1 + k, 4 + k, 1 + (k + 1) % 3] for k in range(3)])
     n_vertex = np.tile([0.0, 0.0, 1.0], (net.n_vertices, 1))
     offs, eids, others, _ = J.vertex_edges(net)
@@ -61,7 +62,7 @@ def _joint(screw_diameter: float, screws_per_wall: int = 1):
                                      thickness=T, screw_diameter=screw_diameter,
                                      screw_edge_distance=2.5 * screw_diameter, screws_per_wall=screws_per_wall,
                                      depth=D)
-    centres = np.concatenate([h.center for h in holes])
+    centres = np.concatenate([h.center for h in holes]) - np.asarray(at)
     return centres, dropped
 
 
@@ -254,3 +255,16 @@ def test_screws_per_wall_is_checked(bad):
 
     with pytest.raises(InputError, match="screws_per_wall"):
         scene_from_dict({"name": "x", "fabricate": {"screws_per_wall": bad}})
+
+
+@pytest.mark.parametrize("d", [0.004, 0.012, 0.016, 0.018])
+@pytest.mark.parametrize("at", [(5.0, 3.0, 1.5), (-5.0, -3.0, -1.5)])
+def test_placement_does_not_depend_on_where_the_joint_stands(d, at):
+    """The same joint metres away (the default pavilion's coordinates) gets the same apertures: the
+    placement's half-planes are relative to the face. (An absolute offset once dropped apertures on
+    the default pavilion whose earlier neighbour on the face had not been kept; this symmetric joint
+    does not reach that branch, so the invariance is checked, not that fault.)"""
+    here, dropped_here = _joint(d, screws_per_wall=2)
+    there, dropped_there = _joint(d, screws_per_wall=2, at=at)
+    assert dropped_here == dropped_there and here.shape == there.shape
+    np.testing.assert_allclose(here, there, atol=1e-9)

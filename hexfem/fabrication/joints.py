@@ -473,7 +473,9 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
                     u = c - c_prev
                     u = np.where((np.linalg.norm(u, axis=-1) > 1e-9 * screw_diameter)[..., None], u, design - c_prev)
                     u = unit(u - np.einsum("gkj,gkj->gk", u, nl)[..., None] * nl)
-                    away.append((u, np.where(kept_prev, np.einsum("gkj,gkj->gk", u, c_prev) + 4.0 * r, -1.0)))
+                    # where the earlier one was not kept: a half-plane a metre behind the design place
+                    away.append((u, np.where(kept_prev, np.einsum("gkj,gkj->gk", u, c_prev) + 4.0 * r,
+                                             np.einsum("gkj,gkj->gk", u, design) - 1.0)))
                 extra = (np.stack([u for u, _ in away], axis=-2), np.stack([b for _, b in away], axis=-1))
                 c2, slack2, through2, axis2 = placed(extra)
                 redo = clash & (slack2 >= tol)
