@@ -10,7 +10,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, get_origin, get_type_hints
 
-from hexfem.defaults import HOLE_DIAMETER_M, PANEL_MATERIAL, PANEL_THICKNESS_M, SPRING_STIFFNESS_N_M
+from hexfem.defaults import (EDEV_LIMIT_M, HOLE_DIAMETER_M, JOINT_PROPORTION, JOINT_THICKNESS_M, PANEL_MATERIAL,
+                             PANEL_THICKNESS_M, SCREW_DIAMETER_M, SCREWS_PER_WALL, SPRING_STIFFNESS_N_M,
+                             WALL_HEIGHT_M, WALL_THICKNESS_M)
 from hexfem.errors import InputError
 
 __all__ = ["Scene", "load_scene", "scene_from_dict", "scene_load_set", "SCENES_DIR"]
@@ -131,18 +133,18 @@ class PlanarizeSection:
 class FabricateSection:
     panel_thickness: float = _f(PANEL_THICKNESS_M, "panel thickness in m", lo=0.0, lo_open=True)
     panel_material: str = _f(PANEL_MATERIAL, "panel material name", check=_material)
-    wall_height: float = _f(0.1, "wall height in m", lo=0.0, lo_open=True)
-    wall_thickness: float = _f(0.012, "wall thickness in m", lo=0.0, lo_open=True)
+    wall_height: float = _f(WALL_HEIGHT_M, "wall height in m", lo=0.0, lo_open=True)
+    wall_thickness: float = _f(WALL_THICKNESS_M, "wall thickness in m", lo=0.0, lo_open=True)
     wall_material: str = _f("plywood", "wall material name", check=_material)
     joint_material: str = _f("petg", "material of the printed joints", check=_material)
-    joint_proportion: float = _f(0.2, "fraction of each edge the printed joint covers from its vertex "
+    joint_proportion: float = _f(JOINT_PROPORTION, "fraction of each edge the printed joint covers from its vertex "
                                  "(the pyramid's base corners)", lo=0.0, lo_open=True, hi=0.5)
-    joint_thickness: float = _f(0.005, "shell thickness of the printed joints in m", lo=0.0, lo_open=True)
-    screw_diameter: float = _f(0.004, "joint screw aperture / wall pilot hole diameter in m", lo=0.0, lo_open=True)
-    screws_per_wall: int = _f(1, "joint screws from each face of a joint into each wall it meets (1 to 3)",
+    joint_thickness: float = _f(JOINT_THICKNESS_M, "shell thickness of the printed joints in m", lo=0.0, lo_open=True)
+    screw_diameter: float = _f(SCREW_DIAMETER_M, "joint screw aperture / wall pilot hole diameter in m", lo=0.0, lo_open=True)
+    screws_per_wall: int = _f(SCREWS_PER_WALL, "joint screws from each face of a joint into each wall it meets (1 to 3)",
                               lo=1, hi=3)
     hole_diameter: float = _f(HOLE_DIAMETER_M, "bolt hole diameter in m (M6 clearance, ISO 273 coarse)", lo=0.0, lo_open=True)
-    edev_limit: float = _f(0.004, "allowed gap between a wall and its joint axis in m; the paper's e_dev "
+    edev_limit: float = _f(EDEV_LIMIT_M, "allowed gap between a wall and its joint axis in m; the paper's e_dev "
                            "is shown against it too", lo=0.0, lo_open=True)
     axes: str = _f("offset", "node axes: offset (exact, planar walls that meet their joints) or average "
                    "(the paper's averaged normals)", choices=("offset", "average"))

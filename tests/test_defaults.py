@@ -34,3 +34,13 @@ def test_command_line_scene_and_library_share_their_defaults():
     assert ff.areal_density is None and lib_ff["areal_density_kg_m2"].default is None  # the panels'
     assert fab.hole_diameter == lib_fab["hole_diameter"].default == scene.fabricate.hole_diameter
     assert scene.fabricate.hole_diameter == 0.007  # ISO 273 coarse clearance of an M6 bolt
+
+
+@pytest.mark.parametrize("key", ["panel_thickness", "wall_height", "wall_thickness", "joint_thickness",
+                                 "joint_proportion", "screw_diameter", "screws_per_wall", "edev_limit"])
+def test_fabrication_defaults_agree_across_layers(key):
+    # the library's keyword, the command line's option and the scene's [fabricate] key of one name
+    fab = build_parser().parse_args(["fabricate", "in.obj", "-o", "out"])
+    lib = inspect.signature(fabricate).parameters[key].default
+    scene = getattr(scene_from_dict({"name": "d"}).fabricate, key)
+    assert getattr(fab, key) == lib == scene

@@ -42,7 +42,9 @@ from typing import Mapping
 import numpy as np
 
 from ..arrays import readonly as _readonly
-from ..defaults import HOLE_DIAMETER_M
+from ..defaults import (EDEV_LIMIT_M, EDGE_DISTANCE_M, HOLE_DIAMETER_M, HOLES_PER_EDGE, JOINT_PROPORTION,
+                        JOINT_THICKNESS_M, PANEL_THICKNESS_M, SCREW_DIAMETER_M, SCREWS_PER_WALL, WALL_HEIGHT_M,
+                        WALL_THICKNESS_M)
 from ..errors import GeometryWarning, InputError
 from ..net.geometry import check_closed_surface
 from .holes import Holes, drop_clashing, wall_bolt_holes
@@ -271,19 +273,19 @@ def bill_of_materials(fab: Fabrication) -> dict:
 def fabricate(
     mesh: PolyMesh,
     *,
-    panel_thickness: float = 0.012,
-    wall_height: float = 0.10,
-    wall_thickness: float = 0.012,
-    joint_thickness: float = 0.005,
-    joint_proportion: float = 0.2,
+    panel_thickness: float = PANEL_THICKNESS_M,
+    wall_height: float = WALL_HEIGHT_M,
+    wall_thickness: float = WALL_THICKNESS_M,
+    joint_thickness: float = JOINT_THICKNESS_M,
+    joint_proportion: float = JOINT_PROPORTION,
     joint_depth: float | None = None,
     hole_diameter: float = HOLE_DIAMETER_M,
-    screw_diameter: float = 0.004,
-    edge_distance: float = 0.02,
+    screw_diameter: float = SCREW_DIAMETER_M,
+    edge_distance: float = EDGE_DISTANCE_M,
     screw_edge_distance: float | None = None,
-    screws_per_wall: int = 1,
-    holes_per_edge: int = 2,
-    edev_limit: float = 0.004,
+    screws_per_wall: int = SCREWS_PER_WALL,
+    holes_per_edge: int = HOLES_PER_EDGE,
+    edev_limit: float = EDEV_LIMIT_M,
     axes: str = "offset",
     averaging: str = "unit",
     wall_normal: str = "vertex",

@@ -7,7 +7,9 @@ import logging
 import time
 import warnings
 
-from hexfem.defaults import HOLE_DIAMETER_M
+from hexfem.defaults import (EDEV_LIMIT_M, EDGE_DISTANCE_M, HOLE_DIAMETER_M, HOLES_PER_EDGE, JOINT_PROPORTION,
+                             JOINT_THICKNESS_M, PANEL_THICKNESS_M, SCREW_DIAMETER_M, SCREWS_PER_WALL,
+                             WALL_HEIGHT_M, WALL_THICKNESS_M)
 from hexfem.errors import ConvergenceWarning, GeometryWarning
 from hexfem.files import atomic_dir
 from hexfem.net.io import read_mesh
@@ -28,28 +30,28 @@ log = logging.getLogger("hexfem")
 
 #: Dimensions and hole layout: (option, type, default, metavar, help).
 _DIMENSIONS = (
-    ("--panel-thickness", positive_float, 0.012, "M", "panel thickness in m (default {default:g})"),
-    ("--wall-height", positive_float, 0.10, "M",
+    ("--panel-thickness", positive_float, PANEL_THICKNESS_M, "M", "panel thickness in m (default {default:g})"),
+    ("--wall-height", positive_float, WALL_HEIGHT_M, "M",
      "wall height h in m; also the length used by e_dev (default {default:g})"),
-    ("--wall-thickness", positive_float, 0.012, "M",
+    ("--wall-thickness", positive_float, WALL_THICKNESS_M, "M",
      "thickness of a wall ply in m (every box its own ply on each side; default {default:g})"),
-    ("--joint-thickness", positive_float, 0.005, "M",
+    ("--joint-thickness", positive_float, JOINT_THICKNESS_M, "M",
      "shell thickness of the printed joints in m (default {default:g})"),
-    ("--joint-proportion", positive_float, 0.2, "F",
+    ("--joint-proportion", positive_float, JOINT_PROPORTION, "F",
      "joint base corners at this fraction of each edge, (0, 0.5] (default {default:g})"),
     ("--joint-depth", positive_float, None, "M",
      "joint depth along the node axis in m (default: the wall height)"),
     ("--hole-diameter", positive_float, HOLE_DIAMETER_M, "M",
      "bolt hole diameter in m, panels and walls (default {default:g})"),
-    ("--screw-diameter", positive_float, 0.004, "M",
+    ("--screw-diameter", positive_float, SCREW_DIAMETER_M, "M",
      "joint screw aperture / wall pilot hole diameter in m (default {default:g})"),
-    ("--screws-per-wall", nonnegative_int, 1, "K",
+    ("--screws-per-wall", nonnegative_int, SCREWS_PER_WALL, "K",
      "joint screws from each face of a joint into each wall it meets, 1 to 3 (default {default})"),
-    ("--edge-distance", positive_float, 0.02, "M",
+    ("--edge-distance", positive_float, EDGE_DISTANCE_M, "M",
      "bolt hole distance from the panel edge / wall top in m (default {default:g})"),
-    ("--holes-per-edge", nonnegative_int, 2, "K",
+    ("--holes-per-edge", nonnegative_int, HOLES_PER_EDGE, "K",
      "bolt holes per edge on every panel and wall (default {default})"),
-    ("--edev-limit", positive_float, 0.004, "M",
+    ("--edev-limit", positive_float, EDEV_LIMIT_M, "M",
      "limit of the axis gap (the fabrication check) and of the paper's e_dev in m (default {default:g})"),
 )
 
