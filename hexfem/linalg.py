@@ -129,6 +129,7 @@ class _Handle:
         self.solver = copy.copy(lib)  # shares the ctypes library, nothing else
         self.mtype = mtype
         self.pattern: tuple[np.ndarray, np.ndarray] | None = None  # of the analysed matrix
+        self.refinement = 0  # iparm(8) as MKL's defaults set it at the analysis
         self.live = False  # PARDISO holds memory for this handle
         self._reset()
 
@@ -169,26 +170,26 @@ class AnalysisCache:
 
     For a sequence of matrices with one sparsity pattern (the tangent stiffness of a Newton
     iteration): pass it as ``factorize(..., cache=c)``; a matrix of the same pattern and kind
-    is only refactorised numerically, any other starts from a fresh handle. A factorisation
-    made through the cache is valid until the next one made through it. Owned by one caller,
-    which closes it (or uses ``with``); SuperLU factorisations ignore it.
+    is only refactorised numerically, any other starts from a fresh handle. One handle is
+    kept per kind (Cholesky and L D L^T), so a caller that tries a Cholesky first and falls
+    back to L D L^T keeps both analyses. A factorisation made through the cache is valid
+    until the next one made through it. Owned by one caller, which closes it (or uses
+    ``with``); SuperLU factorisations ignore it.
     """
 
     def __init__(self) -> None:
-        self._handle: _Handle | None = None
+        self._handles: dict[int, _Handle] = {}
         self._current: Factorization | None = None
 
     def _take(self, mtype: int, upper: sp.csr_matrix) -> tuple[_Handle, bool]:
         if self._current is not None:
             self._current._detach()
             self._current = None
-        h = self._handle
-        if h is not None and h.mtype == mtype and h.same_pattern(upper):
+        h = self._handles.get(mtype)
+        if h is not None and h.same_pattern(upper):
             return h, True
-        if h is None or h.mtype != mtype:
-            if h is not None:
-                h.release()
-            h = self._handle = _Handle(mtype)
+        if h is None:
+            h = self._handles[mtype] = _Handle(mtype)
         else:
             h.release()
         return h, False
@@ -197,9 +198,9 @@ class AnalysisCache:
         if self._current is not None:
             self._current._detach()
             self._current = None
-        if self._handle is not None:
-            self._handle.release()
-            self._handle = None
+        handles, self._handles = self._handles, {}
+        for h in handles.values():
+            h.release()
 
     def __enter__(self) -> AnalysisCache:
         return self
@@ -225,7 +226,8 @@ class Factorization:
     """
 
     def __init__(self, a: sp.spmatrix, *, definite: bool, method: str, what: str,
-                 cache: AnalysisCache | None):
+                 cache: AnalysisCache | None, upper: sp.csr_matrix | None = None,
+                 refinement: int | None = None):
         self.n = int(a.shape[0])
         self.definite = bool(definite)
         self.method = method
@@ -234,6 +236,7 @@ class Factorization:
         self._lu = None
         self._handle: _Handle | None = None
         self._owned = cache is None
+        self._refinement = refinement
         if method == "splu":
             try:
                 self._lu = superlu_ldl(a)
@@ -241,10 +244,11 @@ class Factorization:
                 raise SingularSystemError(f"the {what} is singular ({exc})") from None
             self.negative = _superlu_inertia(self._lu)
             return
-        upper = sp.triu(a, format="csr")
+        if upper is None:
+            upper = sp.triu(a, format="csr")
         if upper.dtype != np.float64:
             upper = upper.astype(np.float64)
-        upper.sort_indices()
+        upper.sort_indices()  # a no-op on an upper triangle that says its indices are sorted
         if not np.diff(upper.indptr).all():  # PARDISO would crash on an empty row
             raise SingularSystemError(
                 f"the {what} is singular ({int(np.sum(np.diff(upper.indptr) == 0))} empty rows)")
@@ -261,9 +265,13 @@ class Factorization:
             if not analysed:
                 handle.call(11, upper, zero)  # ordering and symbolic factorisation
                 handle.pattern = (upper.indptr.copy(), upper.indices.copy())
+                handle.refinement = int(handle.solver.iparm[7])  # iparm(8): MKL's default steps
             handle.call(22, upper, zero)  # numerical factorisation
         except PyPardisoError as exc:  # -4: zero pivot (singular, or not positive definite)
-            handle.release()
+            if cache is None or handle.pattern is None:
+                handle.release()
+            # else a cached analysis stays valid for the next matrix of its pattern (measured:
+            # a positive definite matrix factorised after a failed Cholesky solves to 4e-16)
             kind = "singular or not positive definite" if definite else "singular"
             raise SingularSystemError(f"the {what} is {kind} (pardiso: {exc})") from None
         self._handle = handle
@@ -284,6 +292,8 @@ class Factorization:
             return self._lu.solve(b)
         if self._handle is None:
             raise RuntimeError(f"this factorisation of the {self.what} is closed (or superseded through its cache)")
+        iparm = self._handle.solver.iparm
+        iparm[7] = self._handle.refinement if self._refinement is None else self._refinement
         x = self._handle.call(33, self._upper, np.asfortranarray(b))
         return np.asarray(x, dtype=np.float64).reshape(b.shape)
 
@@ -311,7 +321,8 @@ class Factorization:
 
 
 def factorize(a: sp.spmatrix, *, definite: bool = True, method: str = "auto",
-              what: str = "matrix", cache: AnalysisCache | None = None) -> Factorization:
+              what: str = "matrix", cache: AnalysisCache | None = None,
+              upper: sp.csr_matrix | None = None, refinement: int | None = None) -> Factorization:
     """Factorise the sparse symmetric matrix ``a`` (both triangles given).
 
     Parameters
@@ -326,6 +337,13 @@ def factorize(a: sp.spmatrix, *, definite: bool = True, method: str = "auto",
         Names the matrix in error messages ('stiffness matrix').
     cache : AnalysisCache, optional
         Keeps PARDISO's analysis for the next matrix of the same pattern.
+    upper : csr_matrix, optional
+        ``a``'s upper triangle (diagonal included, indices sorted) when the caller has it:
+        PARDISO then factorises it without copying it out of ``a``.
+    refinement : int, optional
+        PARDISO's iterative refinement steps in each solve (its ``iparm(8)``; MKL's default,
+        2, when None; 0: only where pivots were perturbed). A Newton step needs none; the
+        FEM keeps the default.
 
     Raises
     ------
@@ -339,7 +357,8 @@ def factorize(a: sp.spmatrix, *, definite: bool = True, method: str = "auto",
         raise ValueError(f"a square matrix is needed, got shape {a.shape}")
     if method == "auto":
         method = "pardiso" if a.shape[0] >= PARDISO_MIN_SIZE and pardiso_available() else "splu"
-    return Factorization(a, definite=definite, method=method, what=what, cache=cache)
+    return Factorization(a, definite=definite, method=method, what=what, cache=cache, upper=upper,
+                         refinement=refinement)
 
 
 def backward_ok(backward_error: float) -> bool:
@@ -417,14 +436,21 @@ def solve_refined(factor: Factorization, a: sp.spmatrix, b: np.ndarray, *, resid
 
 
 # ------------------------------------------------------------------ form finding's entry points
-def factor_solve(a: sp.spmatrix, b: np.ndarray, *, cache: AnalysisCache | None = None
-                 ) -> tuple[np.ndarray | None, int]:
+def factor_solve(a: sp.spmatrix, b: np.ndarray, *, cache: AnalysisCache | None = None,
+                 definite_first: bool = False, refinement: int | None = None,
+                 upper: sp.csr_matrix | None = None) -> tuple[np.ndarray | None, int]:
     """Solve the symmetric (possibly indefinite) a x = b and count a's negative eigenvalues.
 
     L D L^T by ``method='auto'`` (SuperLU below :data:`PARDISO_MIN_SIZE` unknowns, PARDISO
     above, SuperLU when PARDISO is missing or fails); ``cache`` keeps PARDISO's analysis for
     the next call with the same pattern. Returns (None, -1) when the matrix is singular or
     the relative residual exceeds :data:`STEP_RESIDUAL_LIMIT`, and -1 for an unknown inertia.
+
+    With ``definite_first`` PARDISO tries a Cholesky first (about 0.7x the time of its
+    L D L^T, and a solve without pivots): when it succeeds the matrix is positive definite
+    and 0 negative eigenvalues are returned; when it meets a non-positive pivot the L D L^T
+    follows, so the answer is the same as without it. ``refinement`` and ``upper`` (a's
+    upper triangle, indices sorted) are passed to :func:`factorize`.
     """
     a = sp.csr_matrix(a)
     b = np.asarray(b, dtype=np.float64)
@@ -432,11 +458,14 @@ def factor_solve(a: sp.spmatrix, b: np.ndarray, *, cache: AnalysisCache | None =
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if a.shape[0] >= PARDISO_MIN_SIZE and pardiso_available():
-            try:
-                with factorize(a, definite=False, method="pardiso", cache=cache) as f:
-                    x, neg = f.solve(b), f.negative
-            except Exception:  # pardiso failed: SuperLU
-                x, neg = None, -1
+            for definite in (True, False) if definite_first else (False,):
+                try:
+                    with factorize(a, definite=definite, method="pardiso", cache=cache, upper=upper,
+                                   refinement=refinement) as f:
+                        x, neg = f.solve(b), (0 if definite else f.negative)
+                    break
+                except Exception:  # not positive definite (Cholesky), or pardiso failed: SuperLU
+                    x, neg = None, -1
         if x is None:
             try:
                 with factorize(a, definite=False, method="splu") as f:

@@ -128,6 +128,42 @@ def test_analysis_cache_keeps_the_ordering_of_one_pattern():
     assert neg == f1.negative and np.abs(x - x1).max() < 1e-9 * np.abs(x1).max()
 
 
+@needs_pardiso
+def test_cholesky_first_gives_the_same_inertia_and_keeps_both_analyses():
+    # a positive definite and an indefinite matrix of one pattern through one cache: the
+    # Cholesky-first path answers 0 negative eigenvalues where numpy's eigenvalues say so and
+    # falls back to L D L^T (the count of eigenvalues below the shift, from numpy) elsewhere
+    n = 2500
+    rng = np.random.default_rng(1)
+    b = rng.standard_normal(n)
+    eig = 2.0 - 2.0 * np.cos(np.arange(1, n + 1) * np.pi / (n + 1))  # the Laplacian's, closed form
+    with linalg.AnalysisCache() as cache:
+        for shift in (0.0, 0.5, 0.0, 1e-3):
+            a = laplacian(n, shift)
+            x, neg = linalg.factor_solve(a, b, cache=cache, definite_first=True, refinement=0,
+                                         upper=sp.triu(a, format="csr"))
+            assert neg == int(np.sum(eig < shift))
+            assert np.linalg.norm(a @ x - b) <= 1e-8 * np.linalg.norm(b)
+            x_ldl, neg_ldl = linalg.factor_solve(a, b)
+            assert neg_ldl == neg and np.abs(x - x_ldl).max() <= 1e-8 * np.abs(x_ldl).max()
+        assert sorted(cache._handles) == [-2, 2]  # both analyses kept, none redone after a failed Cholesky
+        assert all(h.pattern is not None for h in cache._handles.values())
+
+
+@needs_pardiso
+def test_refinement_steps_per_factorisation():
+    # refinement=0 asks PARDISO for no correction solves (iparm(7) reports those made); the
+    # default keeps MKL's two; both solve the definite Laplacian to its closed-form solution
+    n = 3000
+    a, b = laplacian(n), np.ones(n)
+    exact = 0.5 * np.arange(1, n + 1) * (n + 1 - np.arange(1, n + 1))  # -u'' = 1, u(0) = u(n+1) = 0
+    for refinement, steps in ((0, 0), (None, 2)):
+        with linalg.factorize(a, method="pardiso", refinement=refinement) as f:
+            x = f.solve(b)
+            assert int(f._handle.solver.iparm[6]) == steps
+        assert np.abs(x - exact).max() <= 1e-9 * exact.max()
+
+
 def test_solid_solve_of_a_singular_stiffness_is_an_input_error():
     # was a ConvergenceError (exit 1) with its own limit 1e-9; now the shell's error type
     from hexfem.fem.solid import _solve_spd

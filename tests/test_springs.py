@@ -132,6 +132,28 @@ def test_stiffness_matrix_is_the_force_jacobian():
     assert abs(red - h_mat[keep][:, keep]).max() < 1e-12 * abs(h_mat).max()
 
 
+def test_upper_triangle_and_shift_of_the_assembled_tangent():
+    # what a symmetric factorisation reads: the upper triangle of H + shift I, taken here
+    # from the whole matrix with scipy (an independent extraction), entry for entry
+    import scipy.sparse as sp
+
+    mesh, x = perturbed_net()
+    s = springs_from_mesh(mesh, rest_length_factor=0.9)
+    keep = np.arange(4, 3 * mesh.n_vertices)
+    asm = StiffnessAssembler(s, keep)
+    values = asm.values(x)
+    h = stiffness_matrix(x, s)[keep][:, keep]
+    for shift in (0.0, 37.5):
+        want = sp.triu(h + shift * sp.identity(keep.size), format="csr")
+        got = asm.upper(values, shift)
+        rows = [got.indices[got.indptr[i]:got.indptr[i + 1]] for i in range(keep.size)]
+        assert all(np.all(np.diff(c) > 0) for c in rows)  # sorted, as it says
+        assert np.array_equal(got.indptr, want.indptr) and np.array_equal(got.indices, want.indices)
+        assert np.abs(got.data - want.data).max() <= 1e-12 * abs(h).max()
+        assert abs(asm.matrix(values, shift) - (h + shift * sp.identity(keep.size))).max() <= 1e-12 * abs(h).max()
+    assert np.array_equal(asm.matrix(values).data, values)  # the shift did not leak into the values
+
+
 def test_compressed_spring_eigenvalues_and_convexification():
     """Two free particles, one spring: eigenvalues 2K (axial), 2q, 2q (q = K(1 - L/l)), 0 x3."""
     k, rest, length = 5.0, 2.0, 1.0  # compressed: q = -5

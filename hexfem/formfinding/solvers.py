@@ -50,7 +50,7 @@ from .springs import (
     spring_forces,
 )
 
-__all__ = ["FLOOR_CAP", "SHIFT_START", "SHIFT_GROWTH", "SHIFT_DECAY", "SADDLE_STREAK", "Problem", "predictor",
+__all__ = ["FLOOR_CAP", "STEP_REFINEMENT", "SHIFT_START", "SHIFT_GROWTH", "SHIFT_DECAY", "SADDLE_STREAK", "Problem", "predictor",
            "line_search", "newton", "dynamic_relaxation", "rk4"]
 
 log = logging.getLogger("hexfem")
@@ -221,22 +221,37 @@ LOCAL_MAX_ITER = 50
 LOCAL_SHIFT = 1e-6
 
 
+#: PARDISO's own iterative refinement steps in a Newton step's solve: none (a step need not
+#: be exact; :func:`hexfem.linalg.factor_solve` still refuses a step whose residual exceeds
+#: its limit, and the line search judges the step).
+STEP_REFINEMENT = 0
+
+
 def _shifted_step(asm: StiffnessAssembler, x: np.ndarray, r: np.ndarray, mu: float, cache,
-                  stats: dict):
+                  stats: dict, memo: dict | None = None):
     """The step of ``(H + s d I) dx = R`` with the smallest shift s that leaves it positive
     definite, starting the search from ``mu / SHIFT_DECAY`` (d: H's mean diagonal).
 
     Returns ``(dx, s, indefinite_below, d, h)``; ``indefinite_below`` says that a smaller
     shift (or none) was tried and found indefinite; ``dx`` is None when no shift up to 1e14
     gives a descent step. ``stats['factorizations']`` counts the factorisations.
+
+    Each try first attempts a Cholesky when the last matrix factorised (``memo['definite']``,
+    kept by the caller between steps) was positive definite, and goes straight to L D L^T
+    (which counts the negative eigenvalues) when it was not: the inertia, and so the shift
+    found, are the same either way.
     """
-    h = asm(x)
+    memo = {} if memo is None else memo
+    values = asm.values(x)
+    h = asm.matrix(values)
     d = float(np.mean(np.abs(h.diagonal()))) or 1.0
     shift = mu / SHIFT_DECAY if mu > 1e-9 else 0.0
     below = False
     while True:
-        a = asm(x, shift=shift * d) if shift else h
-        dx, neg = factor_solve(a, r, cache=cache)
+        a = asm.matrix(values, shift * d) if shift else h
+        dx, neg = factor_solve(a, r, cache=cache, definite_first=memo.get("definite", True),
+                               refinement=STEP_REFINEMENT, upper=asm.upper(values, shift * d))
+        memo["definite"] = neg == 0
         stats["factorizations"] += 1
         if dx is not None and neg == 0 and r @ dx > 0:
             return dx, shift, below, d, h
@@ -387,6 +402,7 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
     def done(rel):
         return rel <= max(tol, min(prob.floor(x), FLOOR_CAP))
 
+    memo = {"definite": True}  # the last tangent factorised was positive definite
     with AnalysisCache() as cache:  # pardiso's analysis of H's pattern, kept between steps
         while it < max_iter:
             if done(rel):
@@ -402,7 +418,7 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
                     if done(rel):
                         continue
             it += 1
-            dx, shift, below, scale, h = _shifted_step(asm, x, r, mu, cache, stats)
+            dx, shift, below, scale, h = _shifted_step(asm, x, r, mu, cache, stats, memo)
             if dx is None:
                 message = "no descent step found (the stiffness is singular)"
                 break

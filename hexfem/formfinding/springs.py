@@ -411,7 +411,35 @@ class StiffnessAssembler:
         self._indptr = order.indptr.astype(np.int32)
         row_of = np.repeat(np.arange(self.size), np.diff(self._indptr))
         self._diagonal = np.flatnonzero(self._indices == row_of)
+        upper = self._indices >= row_of
+        self._upper = np.flatnonzero(upper)  # CSR slots of the upper triangle, in CSR order
+        self._upper_indices = self._indices[self._upper]
+        self._upper_indptr = np.concatenate([[0], np.cumsum(np.bincount(row_of[upper], minlength=self.size))]
+                                            ).astype(np.int32)
+        self._upper_diagonal = np.flatnonzero(self._upper_indices == row_of[self._upper])
         self.nnz = int(keep.size)
+
+    def values(self, x: np.ndarray, *, convexify: bool = False) -> np.ndarray:
+        """The CSR values of the tangent at positions ``x`` (V, 3), for :meth:`matrix` and :meth:`upper`."""
+        b = _blocks(np.asarray(x, dtype=np.float64), self.springs, convexify)
+        return (self._sum @ b.reshape(-1, 9)).ravel()[self._gather]
+
+    def matrix(self, values: np.ndarray, shift: float = 0.0) -> sp.csr_matrix:
+        """The (D, D) matrix of :meth:`values` plus ``shift`` I."""
+        data = values.copy()
+        if shift:
+            data[self._diagonal] += shift
+        return sp.csr_matrix((data, self._indices, self._indptr), shape=(self.size, self.size))
+
+    def upper(self, values: np.ndarray, shift: float = 0.0) -> sp.csr_matrix:
+        """The upper triangle (diagonal included, indices sorted) of :meth:`matrix`: what a
+        symmetric factorisation reads, without copying it out of the whole matrix."""
+        data = values[self._upper]
+        if shift:
+            data[self._upper_diagonal] += shift
+        m = sp.csr_matrix((data, self._upper_indices, self._upper_indptr), shape=(self.size, self.size))
+        m.has_sorted_indices = True
+        return m
 
     def __call__(self, x: np.ndarray, *, convexify: bool = False, shift: float = 0.0) -> sp.csr_matrix:
         """The (D, D) tangent stiffness at positions ``x`` (V, 3), plus ``shift`` I.
@@ -419,11 +447,7 @@ class StiffnessAssembler:
         ``convexify=True`` drops the negative part of the geometric term (q < 0, springs in
         compression), which makes the matrix positive semi-definite.
         """
-        b = _blocks(np.asarray(x, dtype=np.float64), self.springs, convexify)
-        data = (self._sum @ b.reshape(-1, 9)).ravel()[self._gather]
-        if shift:
-            data[self._diagonal] += shift
-        return sp.csr_matrix((data, self._indices, self._indptr), shape=(self.size, self.size))
+        return self.matrix(self.values(x, convexify=convexify), shift)
 
 
 def stiffness_matrix(x: np.ndarray, springs: SpringSet, *, convexify: bool = False) -> sp.csr_matrix:
