@@ -438,7 +438,7 @@ def solve_refined(factor: Factorization, a: sp.spmatrix, b: np.ndarray, *, resid
 # ------------------------------------------------------------------ form finding's entry points
 def factor_solve(a: sp.spmatrix, b: np.ndarray, *, cache: AnalysisCache | None = None,
                  definite_first: bool = False, refinement: int | None = None,
-                 upper: sp.csr_matrix | None = None) -> tuple[np.ndarray | None, int]:
+                 upper: sp.csr_matrix | None = None, keep: bool = False):
     """Solve the symmetric (possibly indefinite) a x = b and count a's negative eigenvalues.
 
     L D L^T by ``method='auto'`` (SuperLU below :data:`PARDISO_MIN_SIZE` unknowns, PARDISO
@@ -451,32 +451,42 @@ def factor_solve(a: sp.spmatrix, b: np.ndarray, *, cache: AnalysisCache | None =
     and 0 negative eigenvalues are returned; when it meets a non-positive pivot the L D L^T
     follows, so the answer is the same as without it. ``refinement`` and ``upper`` (a's
     upper triangle, indices sorted) are passed to :func:`factorize`.
+
+    With ``keep`` the factorisation that solved comes back as a third value (None with the
+    solution None), open for more solves (a preconditioner); the caller closes it, and one
+    made through ``cache`` lasts until the cache's next factorisation.
     """
     a = sp.csr_matrix(a)
     b = np.asarray(b, dtype=np.float64)
-    x, neg = None, -1
+    x, neg, kept = None, -1, None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if a.shape[0] >= PARDISO_MIN_SIZE and pardiso_available():
             for definite in (True, False) if definite_first else (False,):
                 try:
-                    with factorize(a, definite=definite, method="pardiso", cache=cache, upper=upper,
-                                   refinement=refinement) as f:
-                        x, neg = f.solve(b), (0 if definite else f.negative)
-                    break
+                    f = factorize(a, definite=definite, method="pardiso", cache=cache, upper=upper,
+                                  refinement=refinement)
                 except Exception:  # not positive definite (Cholesky), or pardiso failed: SuperLU
+                    continue
+                try:
+                    x, neg, kept = f.solve(b), (0 if definite else f.negative), f
+                    break
+                except Exception:
+                    f.close()
                     x, neg = None, -1
         if x is None:
             try:
-                with factorize(a, definite=False, method="splu") as f:
-                    x, neg = f.solve(b), f.negative
+                kept = factorize(a, definite=False, method="splu")
+                x, neg = kept.solve(b), kept.negative
             except SingularSystemError:
-                return None, -1
-    if x is None or not np.all(np.isfinite(x)):
-        return None, -1
-    if np.linalg.norm(a @ x - b) > STEP_RESIDUAL_LIMIT * np.linalg.norm(b):
-        return None, -1
-    return x, neg
+                kept = None
+    good = x is not None and bool(np.all(np.isfinite(x))) and (
+        np.linalg.norm(a @ x - b) <= STEP_RESIDUAL_LIMIT * np.linalg.norm(b))
+    if kept is not None and not (keep and good):
+        kept.close()
+    if not good:
+        return (None, -1, None) if keep else (None, -1)
+    return (x, neg, kept) if keep else (x, neg)
 
 
 def linear_solve(a: sp.spmatrix, b: np.ndarray) -> np.ndarray | None:

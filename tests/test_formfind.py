@@ -328,6 +328,65 @@ def test_local_relaxation_reaches_the_same_equilibrium_as_plain_newton():
     assert out[True][1]["factorizations"] < out[False][1]["factorizations"]
 
 
+def test_shortcuts_reach_the_same_equilibrium_as_plain_newton():
+    """The vertical start, the steps on reused factors (conjugate gradients preconditioned
+    by an earlier Cholesky) and local relaxation, all on, against Newton with none of them
+    (each step a fresh factorisation: the method before them), both to residual 1e-12 on
+    the n = 45 corner net, which has several stable states. Both must be stable and the
+    same: two points whose residuals are below r differ by at most 2 r / lambda_min, with
+    lambda_min the smallest eigenvalue of the tangent (computed here by Lanczos)."""
+    from hexfem.formfinding.solvers import Problem, newton
+
+    mesh = hexagon_net(45).mesh
+    ref = form_find(mesh, tol=1e-12, check_stability=False)
+    fixed = np.zeros(mesh.n_vertices, bool)
+    fixed[ref.supports] = True
+    loads = np.zeros((mesh.n_vertices, 3))
+    loads[:, 2] = -9.81 * ref.masses
+    out = {}
+    for on in (True, False):
+        prob = Problem(ref.springs, loads, fixed, ref.total_weight_n)
+        x, rel, it, hist, msg, stats = newton(prob, mesh.vertices.copy(), 1e-12, 200, True,
+                                              localize=on, reuse=on, vertical=on)
+        r = independent_residual(x, ref.springs, loads, fixed)
+        assert np.linalg.norm(r) / ref.total_weight_n <= 1e-12
+        assert negative_modes(ref.springs, fixed, x) == 0
+        out[on] = (x, stats)
+    dofs = (3 * np.flatnonzero(~fixed)[:, None] + np.arange(3)).ravel()
+    h = stiffness_matrix(out[False][0], ref.springs)[dofs][:, dofs]
+    lam = spla.eigsh(h.tocsc(), k=1, sigma=0.0, which="LM")[0][0]
+    assert lam > 0
+    bound = 2 * 1e-12 * ref.total_weight_n / lam
+    assert np.abs(out[True][0] - out[False][0]).max() <= bound
+    fast, plain = out[True][1], out[False][1]
+    assert fast["krylov_steps"] > 0 and fast["vertical_iterations"] > 0
+    assert plain["krylov_steps"] == 0 and plain["vertical_iterations"] == 0
+    assert fast["factorizations"] < plain["factorizations"]
+
+
+def test_krylov_step_on_reused_factors():
+    """Conjugate gradients on h dx = r preconditioned by the factors of another matrix:
+    within rtol of r by the residual computed here; None on a matrix of negative curvature
+    (-h: p^T (-h) p < 0 for every p) and when the factors do not fit (too few iterations)."""
+    from hexfem.formfinding.solvers import _krylov_step
+    from hexfem.linalg import factorize
+
+    n = 400
+    lap = sp.diags([-np.ones(n - 1), 2.0 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1], format="csr")
+    rng = np.random.default_rng(3)
+    # the "current" tangent: lap plus a diagonal below a sixth of lap's smallest eigenvalue
+    # 2 - 2 cos(pi / (n + 1)) = 6.1e-5, so lap^-1 h has its eigenvalues in [1, 1.17]
+    h = (lap + sp.diags(1e-5 * rng.random(n))).tocsr()
+    r = rng.standard_normal(n)
+    with factorize(lap) as old:
+        dx, k = _krylov_step(lambda p: h @ p, r, old, 1e-8, 50)
+        assert dx is not None and np.linalg.norm(h @ dx - r) <= 1e-8 * np.linalg.norm(r) and k < 50
+        assert _krylov_step(lambda p: -(h @ p), r, old, 1e-8, 50) == (None, 1)
+    with factorize(sp.identity(n, format="csr")) as poor:  # plain CG on a condition number ~ 1e4
+        dx, k = _krylov_step(lambda p: h @ p, r, poor, 1e-8, 10)
+        assert dx is None
+
+
 def test_newton_steps_off_a_saddle_its_residual_cannot_leave():
     """One particle between supports at (+-1, 0, 0) on two springs of rest length 1.5
     (K = 1 N/m), no load, started on the axis at x = 0.3. The axis is invariant: the
@@ -345,11 +404,28 @@ def test_newton_steps_off_a_saddle_its_residual_cannot_leave():
 
 
 def test_n90_newton():
+    """The issue-20 net (n = 90 on its corners): converged, stable, and the same equilibrium
+    as Newton without its shortcuts (vertical start, reused factors, local relaxation): both
+    at residual r = 1e-10 W differ by at most 2 r / lambda_min, lambda_min = 0.75 N/m
+    measured by Lanczos on this tangent (W = 976 N): 2.6e-7 m."""
+    from hexfem.formfinding.solvers import Problem, newton
+
     mesh = hexagon_net(90).mesh
     res = form_find(mesh)
     assert res.converged and res.residual_rel <= 1e-10 and res.negative_modes == 0
     assert np.all(np.isfinite(res.mesh.vertices))
     assert res.summary()["equilibrium_error_rel"] < 1e-9
+    fixed = np.zeros(mesh.n_vertices, bool)
+    fixed[res.supports] = True
+    loads = np.zeros((mesh.n_vertices, 3))
+    loads[:, 2] = -9.81 * res.masses
+    r = independent_residual(res.hanging, res.springs, loads, fixed)
+    assert np.linalg.norm(r) / res.total_weight_n <= 1e-10
+    prob = Problem(res.springs, loads, fixed, res.total_weight_n)
+    x, rel, *_ = newton(prob, mesh.vertices.copy(), 1e-10, 200, True, localize=False, reuse=False,
+                        vertical=False)
+    assert rel <= 1e-10
+    assert np.abs(x - res.hanging).max() <= 2 * 1e-10 * res.total_weight_n / 0.75
 
 
 # ---------------------------------------------------------------------- rise, inversion, masses

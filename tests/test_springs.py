@@ -130,6 +130,13 @@ def test_stiffness_matrix_is_the_force_jacobian():
     keep = np.arange(9, 3 * mesh.n_vertices, 2)
     red = StiffnessAssembler(s, keep)(x)
     assert abs(red - h_mat[keep][:, keep]).max() < 1e-12 * abs(h_mat).max()
+    # the product without assembly: the derivative of the forces along a direction that
+    # moves only the kept DOFs, by central differences
+    p = np.zeros(3 * mesh.n_vertices)
+    p[keep] = rng.standard_normal(keep.size)
+    dfk = (spring_forces(x + eps * p.reshape(-1, 3), s) - spring_forces(x - eps * p.reshape(-1, 3), s)) / (2 * eps)
+    hp = StiffnessAssembler(s, keep).product(x)(p[keep])
+    np.testing.assert_allclose(hp, -dfk.ravel()[keep], rtol=1e-6, atol=1e-6 * np.abs(dfk).max())
 
 
 def test_upper_triangle_and_shift_of_the_assembled_tangent():

@@ -14,10 +14,13 @@ solve_equilibrium` validates the inputs, picks one and wraps the result.
     trust-region style). The step keeps the negative curvature, so Newton leaves saddle
     points that the dynamic solvers can stop on; where H is positive definite mu = 0 and
     convergence is quadratic. The start is the force-density sag shape scaled to minimise
-    the potential. When nearly all of the residual sits on a small part of the net (the
-    nearly unstable free edges of a corner-supported net) that part is relaxed alone first
-    (nonlinear elimination), and a saddle point that the shifted steps cannot leave is
-    left along the direction of negative curvature.
+    the potential, its vertical coordinates then settled alone (a third of the unknowns).
+    When nearly all of the residual sits on a small part of the net (the nearly unstable
+    free edges of a corner-supported net) that part is relaxed alone first (nonlinear
+    elimination), and a saddle point that the shifted steps cannot leave is left along the
+    direction of negative curvature. While the tangent stays positive definite a step is
+    first tried on the factors of an earlier one (preconditioned conjugate gradients), and
+    a positive definite tangent is factorised by Cholesky rather than L D L^T.
 ``dynamic_relaxation`` (method ``dr``)
     Dynamic relaxation with kinetic damping (Barnes): leapfrog steps with fictitious masses
     from the Gershgorin bound of the stiffness (dt = 1), velocities reset at every peak of
@@ -48,9 +51,10 @@ from .springs import (
     gershgorin_bound,
     spring_energy,
     spring_forces,
+    spring_forces_energy,
 )
 
-__all__ = ["FLOOR_CAP", "STEP_REFINEMENT", "SHIFT_START", "SHIFT_GROWTH", "SHIFT_DECAY", "SADDLE_STREAK", "Problem", "predictor",
+__all__ = ["FLOOR_CAP", "STEP_REFINEMENT", "SHIFT_START", "SHIFT_GROWTH", "SHIFT_DECAY", "SADDLE_STREAK", "Problem", "predictor", "settle_vertically",
            "line_search", "newton", "dynamic_relaxation", "rk4"]
 
 log = logging.getLogger("hexfem")
@@ -71,14 +75,19 @@ class Problem:
         Supported particles.
     reference : float
         Divisor of the residual in N (the total weight).
+    axes : sequence of int
+        The coordinates of the free particles that are unknowns (default all three; the
+        others are held where they are).
     """
 
-    def __init__(self, springs: SpringSet, loads: np.ndarray, fixed: np.ndarray, reference: float):
+    def __init__(self, springs: SpringSet, loads: np.ndarray, fixed: np.ndarray, reference: float,
+                 axes=(0, 1, 2)):
         self.springs = springs
         self.loads = loads
         self.fixed = fixed
         self.free = ~fixed
-        self.dofs = (3 * np.flatnonzero(self.free)[:, None] + np.arange(3)).ravel()
+        self.axes = tuple(int(a) for a in axes)
+        self.dofs = (3 * np.flatnonzero(self.free)[:, None] + np.array(self.axes)).ravel()
         self.reference = reference
 
     def forces(self, x: np.ndarray) -> np.ndarray:
@@ -103,13 +112,24 @@ class Problem:
         a2 = abs(s.incidence_t) @ (s.stiffness * m) ** 2
         return float(np.finfo(float).eps * np.sqrt(a2[self.free].sum()) / self.reference)
 
+    def state(self, x: np.ndarray) -> tuple[np.ndarray, float]:
+        """:meth:`forces` and :meth:`potential` at ``x`` from one pass over the springs."""
+        f, energy = spring_forces_energy(x, self.springs)
+        f += self.loads
+        f[self.fixed] = 0.0
+        return f, energy - float(np.sum(self.loads[self.free] * x[self.free]))
+
     def potential(self, x: np.ndarray) -> float:
         """Total potential: spring energy minus the work of the loads on the free particles."""
         return spring_energy(x, self.springs) - float(np.sum(self.loads[self.free] * x[self.free]))
 
     def held_except(self, region: np.ndarray) -> "Problem":
         """The same problem with every particle outside ``region`` (V,) held where it is."""
-        return Problem(self.springs, self.loads, self.fixed | ~region, self.reference)
+        return Problem(self.springs, self.loads, self.fixed | ~region, self.reference, self.axes)
+
+    def along(self, axes) -> "Problem":
+        """The same problem with only the coordinates ``axes`` of the free particles unknown."""
+        return Problem(self.springs, self.loads, self.fixed, self.reference, axes)
 
     @cached_property
     def tangent_springs(self) -> SpringSet:
@@ -176,6 +196,39 @@ def predictor(prob: Problem, x: np.ndarray) -> np.ndarray:
     return trial if prob.potential(trial) < prob.potential(x) else x
 
 
+#: The vertical start (see :func:`settle_vertically`): Newton on the vertical coordinates
+#: alone until their residual is this fraction of the in-plane residual, in at most this
+#: many steps.
+VERTICAL_TARGET = 0.05
+VERTICAL_MAX_ITER = 8
+
+
+def settle_vertically(prob: Problem, x: np.ndarray, stats: dict) -> np.ndarray:
+    """Newton on the vertical coordinates of the free particles, the in-plane ones held.
+
+    After the force-density sag the net is far from equilibrium mostly along the loads: the
+    sag's shape is the linear net's, not the stretched membrane's. The vertical coordinates
+    alone are one third of the unknowns with a ninth of the tangent's entries (a
+    factorisation of a few force-density solves' cost), and settling them first takes the
+    whole-net Newton past its slow, damped first steps (measured on the n = 90 corner net:
+    4 vertical steps instead of 2 whole-net steps with step lengths 1/256 and 1/16). They
+    are settled until their residual is :data:`VERTICAL_TARGET` of the in-plane one (what
+    the whole-net steps must remove anyway). Returns the positions (``x`` itself when the
+    problem is not one of all three coordinates, or no step lowers the potential).
+    """
+    if prob.axes != (0, 1, 2):
+        return x
+    f = prob.forces(x)[prob.free]
+    inplane = prob.rel(f[:, :2])
+    vertical = prob.along((2,))
+    inner = {"factorizations": 0, "local_iterations": 0, "local_factorizations": 0, "escapes": 0}
+    xv, _, it, _, _, _ = newton(vertical, x, VERTICAL_TARGET * inplane, VERTICAL_MAX_ITER, False,
+                                localize=False, stats=inner)
+    stats["vertical_iterations"] = stats.get("vertical_iterations", 0) + it
+    stats["vertical_factorizations"] = stats.get("vertical_factorizations", 0) + inner["factorizations"]
+    return xv if prob.potential(xv) <= prob.potential(x) else x
+
+
 def line_search(prob: Problem, x, pot, r, direction, max_halvings: int):
     """Backtracking on the potential (or on |R| once its change is below round-off)."""
     dofs = prob.dofs
@@ -186,8 +239,7 @@ def line_search(prob: Problem, x, pot, r, direction, max_halvings: int):
     for _ in range(max_halvings + 1):
         xt = x.copy()
         xt.reshape(-1)[dofs] += alpha * direction
-        ft = prob.forces(xt)
-        pt = prob.potential(xt)
+        ft, pt = prob.state(xt)
         rt = ft.ravel()[dofs]
         if np.isfinite(pt) and np.all(np.isfinite(rt)):
             if pt - pot <= -1e-4 * alpha * slope:
@@ -232,9 +284,11 @@ def _shifted_step(asm: StiffnessAssembler, x: np.ndarray, r: np.ndarray, mu: flo
     """The step of ``(H + s d I) dx = R`` with the smallest shift s that leaves it positive
     definite, starting the search from ``mu / SHIFT_DECAY`` (d: H's mean diagonal).
 
-    Returns ``(dx, s, indefinite_below, d, h)``; ``indefinite_below`` says that a smaller
-    shift (or none) was tried and found indefinite; ``dx`` is None when no shift up to 1e14
-    gives a descent step. ``stats['factorizations']`` counts the factorisations.
+    Returns ``(dx, s, indefinite_below, d, h, factors)``; ``indefinite_below`` says that a
+    smaller shift (or none) was tried and found indefinite; ``dx`` is None when no shift up
+    to 1e14 gives a descent step; ``factors`` is the open factorisation of H itself when it
+    was positive definite without a shift (the caller closes it), else None.
+    ``stats['factorizations']`` counts the factorisations.
 
     Each try first attempts a Cholesky when the last matrix factorised (``memo['definite']``,
     kept by the caller between steps) was positive definite, and goes straight to L D L^T
@@ -249,18 +303,72 @@ def _shifted_step(asm: StiffnessAssembler, x: np.ndarray, r: np.ndarray, mu: flo
     below = False
     while True:
         a = asm.matrix(values, shift * d) if shift else h
-        dx, neg = factor_solve(a, r, cache=cache, definite_first=memo.get("definite", True),
-                               refinement=STEP_REFINEMENT, upper=asm.upper(values, shift * d))
+        dx, neg, factors = factor_solve(a, r, cache=cache, definite_first=memo.get("definite", True),
+                                        refinement=STEP_REFINEMENT, upper=asm.upper(values, shift * d),
+                                        keep=True)
         memo["definite"] = neg == 0
         stats["factorizations"] += 1
         if dx is not None and neg == 0 and r @ dx > 0:
-            return dx, shift, below, d, h
+            if shift:
+                factors.close()
+                factors = None
+            return dx, shift, below, d, h, factors
+        if factors is not None:
+            factors.close()
         if dx is not None and neg < 0 and r @ dx > 0 and shift > 0:
-            return dx, shift, below, d, h  # inertia unknown: accept a shifted descent direction
+            return dx, shift, below, d, h, None  # inertia unknown: accept a shifted descent direction
         below = below or neg > 0
         shift = max(SHIFT_GROWTH * shift, SHIFT_START)
         if shift > 1e14:
-            return None, shift, below, d, h
+            return None, shift, below, d, h, None
+
+
+#: Steps on an earlier factorisation (a modified Newton with an inexact inner solve): while
+#: the last tangent factorised was positive definite without a shift, the next step solves
+#: the current tangent by conjugate gradients preconditioned with those factors, to a
+#: relative residual of at most KRYLOV_TOL (tighter as Newton converges: the relative
+#: residual of the net, square-rooted) in at most KRYLOV_MAX_ITER iterations (each one
+#: triangular solve, about a tenth of a factorisation). A step that needs more, meets
+#: non-positive curvature or is not taken in full by the line search sends Newton back to a
+#: fresh factorisation.
+KRYLOV_TOL = 1e-2
+KRYLOV_MAX_ITER = 10
+
+
+def _krylov_step(h, r: np.ndarray, factors, rtol: float, max_iter: int):
+    """Preconditioned CG on ``h dx = r`` with an older factorisation as the preconditioner
+    (``h``: the product ``p -> h p``).
+
+    Returns ``(dx, iterations)``; dx is None when a search direction of non-positive
+    curvature appears (h is not positive definite along it) or ``|h dx - r| <= rtol |r|``
+    is not reached within ``max_iter`` iterations, or from the third iteration on the
+    residual lags behind the geometric decrease that would reach it (``rtol^(k/max_iter)``
+    after k iterations): the factors no longer fit, and a fresh factorisation is cheaper.
+    """
+    dx = np.zeros_like(r)
+    res = r.copy()
+    goal = rtol * float(np.linalg.norm(r))
+    z = factors.solve(res)
+    p = z.copy()
+    rz = float(res @ z)
+    for k in range(1, max_iter + 1):
+        hp = h(p)
+        curvature = float(p @ hp)
+        if not curvature > 0:
+            return None, k
+        step = rz / curvature
+        dx += step * p
+        res -= step * hp
+        norm = float(np.linalg.norm(res))
+        if norm <= goal:
+            return dx, k
+        if k >= 3 and norm > goal / rtol * rtol ** (k / max_iter):
+            return None, k
+        z = factors.solve(res)
+        rz_next = float(res @ z)
+        p = z + (rz_next / rz) * p
+        rz = rz_next
+    return None, max_iter
 
 
 def _local_region(prob: Problem, r: np.ndarray) -> np.ndarray | None:
@@ -357,7 +465,8 @@ def _escape(prob: Problem, x, pot, r, h, bound: float, length: float):
 
 
 def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: bool, *,
-           localize: bool = True, stats: dict | None = None):
+           localize: bool = True, reuse: bool = True, vertical: bool = True,
+           stats: dict | None = None):
     """Newton on the potential with an inertia-controlled shift, a line search and local
     relaxation of the part of the net that carries the residual.
 
@@ -379,19 +488,34 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
     shift in use for :data:`SADDLE_STREAK` iterations in a row, the next step goes along
     the eigenvector of H's most negative eigenvalue instead, as far as the potential falls.
 
-    Returns ``(x, rel, iterations, history, message, stats)``; ``stats`` counts the
-    factorisations of the whole tangent, the local steps and their factorisations, and the
-    escapes from saddles.
+    With ``predict`` the start is the force-density sag (:func:`predictor`) and, with
+    ``vertical``, its vertical coordinates settled alone (:func:`settle_vertically`). With
+    ``reuse``, while the last tangent factorised was positive definite without a shift, a
+    step is first tried by conjugate gradients on the current tangent preconditioned with
+    those factors (:func:`_krylov_step`: a modified Newton step with an inexact inner
+    solve); it is kept when it converges and the potential falls with the full step, and
+    any doubt (negative curvature, slow convergence, a shortened step) sends the iteration
+    back to a fresh factorisation with its shift search, so the safeguards above stay as
+    they are.
+
+    Returns ``(x, rel, iterations, history, message, stats)`` (the iterations count the
+    vertical start's steps too); ``stats`` counts the
+    factorisations of the whole tangent, the local steps and their factorisations, the
+    escapes from saddles, the steps on reused factors and their CG iterations, and the
+    vertical start's steps and factorisations.
     """
     if stats is None:
         stats = {"factorizations": 0, "local_iterations": 0, "local_factorizations": 0,
-                 "escapes": 0}
+                 "escapes": 0, "krylov_steps": 0, "krylov_iterations": 0, "vertical_iterations": 0,
+                 "vertical_factorizations": 0}
     asm = StiffnessAssembler(prob.tangent_springs, prob.dofs)
     if predict and prob.rel(prob.forces(x)) > tol:
         x = predictor(prob, x)
+        if vertical:
+            x = settle_vertically(prob, x, stats)
     dofs = prob.dofs
-    pot = prob.potential(x)
-    r = prob.forces(x).ravel()[dofs]
+    f, pot = prob.state(x)
+    r = f.ravel()[dofs]
     rel = prob.rel(r)
     hist = [rel]
     mu = 0.0  # last shift used, relative to the mean diagonal of H
@@ -403,22 +527,39 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
         return rel <= max(tol, min(prob.floor(x), FLOOR_CAP))
 
     memo = {"definite": True}  # the last tangent factorised was positive definite
+    factors = None  # of the last tangent, when positive definite without a shift
     with AnalysisCache() as cache:  # pardiso's analysis of H's pattern, kept between steps
         while it < max_iter:
             if done(rel):
                 message = "converged" if rel <= tol else "converged to the round-off floor"
                 break
+            if reuse and factors is not None and mu == 0.0:
+                dx, k = _krylov_step(asm.product(x), r, factors, min(KRYLOV_TOL, np.sqrt(rel)),
+                                     KRYLOV_MAX_ITER)
+                stats["krylov_iterations"] = stats.get("krylov_iterations", 0) + k
+                if dx is not None:
+                    alpha, xt, pt, rt = line_search(prob, x, pot, r, dx, 0)
+                    if alpha == 1.0:
+                        it += 1
+                        stats["krylov_steps"] = stats.get("krylov_steps", 0) + 1
+                        x, pot, r = xt, pt, rt
+                        rel = prob.rel(r)
+                        hist.append(rel)
+                        continue
+            if factors is not None:
+                factors.close()
+                factors = None
             if localize and mu <= LOCAL_SHIFT:
                 xl = _relax_locally(prob, x, r, tol, stats)
                 if xl is not x:
                     x = xl
-                    pot = prob.potential(x)
-                    r = prob.forces(x).ravel()[dofs]
+                    f, pot = prob.state(x)
+                    r = f.ravel()[dofs]
                     rel = prob.rel(r)
                     if done(rel):
                         continue
             it += 1
-            dx, shift, below, scale, h = _shifted_step(asm, x, r, mu, cache, stats, memo)
+            dx, shift, below, scale, h, factors = _shifted_step(asm, x, r, mu, cache, stats, memo)
             if dx is None:
                 message = "no descent step found (the stiffness is singular)"
                 break
@@ -447,7 +588,9 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
         else:
             if done(rel):
                 message = "converged" if rel <= tol else "converged to the round-off floor"
-    return x, rel, it, np.array(hist), message, stats
+        if factors is not None:
+            factors.close()
+    return x, rel, it + stats.get("vertical_iterations", 0), np.array(hist), message, stats
 
 
 def _stall_check(rel: float, rel0: float) -> bool:

@@ -46,6 +46,7 @@ __all__ = [
     "spring_tensions",
     "spring_forces",
     "spring_energy",
+    "spring_forces_energy",
     "damping_forces",
     "stiffness_matrix",
     "StiffnessAssembler",
@@ -332,6 +333,15 @@ def spring_energy(x: np.ndarray, springs: SpringSet) -> float:
     return float(0.5 * np.sum(springs.stiffness * (length - springs.rest_length) ** 2))
 
 
+def spring_forces_energy(x: np.ndarray, springs: SpringSet) -> tuple[np.ndarray, float]:
+    """:func:`spring_forces` and :func:`spring_energy` at ``x`` from one pass over the springs."""
+    x = np.asarray(x, dtype=np.float64)
+    d, length = _geometry(x, springs)
+    q = _force_density(length, springs)
+    energy = float(0.5 * np.sum(springs.stiffness * (length - springs.rest_length) ** 2))
+    return -(springs.incidence_t @ (q[:, None] * d)), energy
+
+
 def damping_forces(x: np.ndarray, v: np.ndarray, springs: SpringSet) -> np.ndarray:
     """(V, 3) dashpot forces -c ((v_i - v_j) . u) u on i (and the opposite on j), in N."""
     if not np.any(springs.damping):
@@ -344,8 +354,8 @@ def damping_forces(x: np.ndarray, v: np.ndarray, springs: SpringSet) -> np.ndarr
 
 
 # ---------------------------------------------------------------------- stiffness
-def _blocks(x: np.ndarray, springs: SpringSet, convexify: bool) -> np.ndarray:
-    """(S, 3, 3) Hessian blocks q (I - u u^T) + K u u^T of the spring energies."""
+def _tangent_terms(x: np.ndarray, springs: SpringSet, convexify: bool):
+    """Per spring: the unit direction u (S, 3), q and K - q of its Hessian block q I + (K - q) u u^T."""
     d, length = _geometry(x, springs)
     q = _force_density(length, springs)
     k = springs.stiffness
@@ -355,7 +365,13 @@ def _blocks(x: np.ndarray, springs: SpringSet, convexify: bool) -> np.ndarray:
     q = np.where(length > 0, q, k)
     if convexify:
         q = np.maximum(q, 0.0)
-    b = (k - q)[:, None, None] * (u[:, :, None] * u[:, None, :])
+    return u, q, k - q
+
+
+def _blocks(x: np.ndarray, springs: SpringSet, convexify: bool) -> np.ndarray:
+    """(S, 3, 3) Hessian blocks q (I - u u^T) + K u u^T of the spring energies."""
+    u, q, kq = _tangent_terms(x, springs, convexify)
+    b = kq[:, None, None] * (u[:, :, None] * u[:, None, :])
     diag = np.arange(3)
     b[:, diag, diag] += q[:, None]
     return b
@@ -387,6 +403,7 @@ class StiffnessAssembler:
         local = -np.ones(ndof, dtype=np.int64)
         local[dofs] = np.arange(dofs.size)
         self.size = int(dofs.size)
+        self._dofs = dofs
         ns = springs.n_springs
         i, j = springs.pairs[:, 0], springs.pairs[:, 1]
         # particle blocks (i,i), (j,j) get +b, (i,j), (j,i) get -b
@@ -440,6 +457,22 @@ class StiffnessAssembler:
         m = sp.csr_matrix((data, self._upper_indices, self._upper_indptr), shape=(self.size, self.size))
         m.has_sorted_indices = True
         return m
+
+    def product(self, x: np.ndarray):
+        """``p -> H p`` for the tangent at ``x`` without assembling it (spring by spring:
+        ``q dp + (K - q) u (u . dp)`` on each spring's end difference dp)."""
+        s = self.springs
+        u, q, kq = _tangent_terms(np.asarray(x, dtype=np.float64), s, False)
+        dofs = self._dofs
+        full = np.zeros(3 * s.n_vertices)
+
+        def apply(p: np.ndarray) -> np.ndarray:
+            full[dofs] = p
+            dp = s.incidence @ full.reshape(-1, 3)
+            f = q[:, None] * dp + (kq * np.einsum("ij,ij->i", u, dp))[:, None] * u
+            return (s.incidence_t @ f).ravel()[dofs]
+
+        return apply
 
     def __call__(self, x: np.ndarray, *, convexify: bool = False, shift: float = 0.0) -> sp.csr_matrix:
         """The (D, D) tangent stiffness at positions ``x`` (V, 3), plus ``shift`` I.
