@@ -37,13 +37,14 @@ from __future__ import annotations
 
 import logging
 import time
+from contextlib import nullcontext
 from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..linalg import AnalysisCache, factor_solve, linear_solve
+from ..linalg import AnalysisCache, factor_solve
 from .springs import (
     SpringSet,
     StiffnessAssembler,
@@ -152,20 +153,23 @@ class Problem:
                                      np.concatenate([p[:, 1], p[:, 0]]))), shape=(nv, nv))
 
 
-def predictor(prob: Problem, x: np.ndarray) -> np.ndarray:
+def predictor(prob: Problem, x: np.ndarray, cache: AnalysisCache | None = None) -> np.ndarray:
     """A start for Newton: the force-density sag shape, scaled to minimise the potential.
 
     The vertical displacement of the linear (zero rest length, q = K) net under the loads
     gives the shape; its amplitude ``a >= 0`` minimises the true potential along that ray
     (bracketing and bisection on its derivative ``-R . phi``). This skips the slow start of
     Newton from a flat net whose springs are at rest length (no out-of-plane stiffness).
+    ``cache`` keeps PARDISO's analysis of the Laplacian's pattern: the pattern of the
+    vertical tangent too (:func:`settle_vertically`).
     """
     s = prob.springs
     act = s.active()
     free = prob.free
     c = s.incidence[np.flatnonzero(act)]
     lap = (c.T @ sp.diags(s.stiffness[act]) @ c).tocsr()[free][:, free]
-    dz = linear_solve(lap, prob.loads[free, 2])
+    dz = factor_solve(lap, prob.loads[free, 2], cache=cache, definite_first=True,
+                      refinement=STEP_REFINEMENT)[0]
     if dz is None or not np.any(dz):
         return x
     phi = np.zeros_like(x)
@@ -203,7 +207,8 @@ VERTICAL_TARGET = 0.05
 VERTICAL_MAX_ITER = 8
 
 
-def settle_vertically(prob: Problem, x: np.ndarray, stats: dict) -> np.ndarray:
+def settle_vertically(prob: Problem, x: np.ndarray, stats: dict,
+                      cache: AnalysisCache | None = None) -> np.ndarray:
     """Newton on the vertical coordinates of the free particles, the in-plane ones held.
 
     After the force-density sag the net is far from equilibrium mostly along the loads: the
@@ -213,8 +218,9 @@ def settle_vertically(prob: Problem, x: np.ndarray, stats: dict) -> np.ndarray:
     whole-net Newton past its slow, damped first steps (measured on the n = 90 corner net:
     4 vertical steps instead of 2 whole-net steps with step lengths 1/256 and 1/16). They
     are settled until their residual is :data:`VERTICAL_TARGET` of the in-plane one (what
-    the whole-net steps must remove anyway). Returns the positions (``x`` itself when the
-    problem is not one of all three coordinates, or no step lowers the potential).
+    the whole-net steps must remove anyway). ``cache``: as in :func:`newton`. Returns the
+    positions (``x`` itself when the problem is not one of all three coordinates, or no step
+    lowers the potential).
     """
     if prob.axes != (0, 1, 2):
         return x
@@ -223,7 +229,7 @@ def settle_vertically(prob: Problem, x: np.ndarray, stats: dict) -> np.ndarray:
     vertical = prob.along((2,))
     inner = {"factorizations": 0, "local_iterations": 0, "local_factorizations": 0, "escapes": 0}
     xv, _, it, _, _, _ = newton(vertical, x, VERTICAL_TARGET * inplane, VERTICAL_MAX_ITER, False,
-                                localize=False, stats=inner)
+                                localize=False, stats=inner, cache=cache)
     stats["vertical_iterations"] = stats.get("vertical_iterations", 0) + it
     stats["vertical_factorizations"] = stats.get("vertical_factorizations", 0) + inner["factorizations"]
     return xv if prob.potential(xv) <= prob.potential(x) else x
@@ -466,7 +472,7 @@ def _escape(prob: Problem, x, pot, r, h, bound: float, length: float):
 
 def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: bool, *,
            localize: bool = True, reuse: bool = True, vertical: bool = True,
-           stats: dict | None = None):
+           stats: dict | None = None, cache: AnalysisCache | None = None):
     """Newton on the potential with an inertia-controlled shift, a line search and local
     relaxation of the part of the net that carries the residual.
 
@@ -502,7 +508,9 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
     vertical start's steps too); ``stats`` counts the
     factorisations of the whole tangent, the local steps and their factorisations, the
     escapes from saddles, the steps on reused factors and their CG iterations, and the
-    vertical start's steps and factorisations.
+    vertical start's steps and factorisations. ``cache`` keeps PARDISO's analysis of the
+    tangent's pattern (default: one of its own for this call); the start's force-density
+    Laplacian and vertical tangent share one pattern, so they share a cache.
     """
     if stats is None:
         stats = {"factorizations": 0, "local_iterations": 0, "local_factorizations": 0,
@@ -510,9 +518,10 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
                  "vertical_factorizations": 0}
     asm = StiffnessAssembler(prob.tangent_springs, prob.dofs)
     if predict and prob.rel(prob.forces(x)) > tol:
-        x = predictor(prob, x)
-        if vertical:
-            x = settle_vertically(prob, x, stats)
+        with AnalysisCache() as start:
+            x = predictor(prob, x, start)
+            if vertical:
+                x = settle_vertically(prob, x, stats, start)
     dofs = prob.dofs
     f, pot = prob.state(x)
     r = f.ravel()[dofs]
@@ -523,12 +532,12 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
     it = 0
     message = "max_iter reached"
 
-    def done(rel):
-        return rel <= max(tol, min(prob.floor(x), FLOOR_CAP))
+    def done(rel):  # the floor is below FLOOR_CAP: not needed (nor computed) above it
+        return rel <= tol or (rel <= FLOOR_CAP and rel <= prob.floor(x))
 
     memo = {"definite": True}  # the last tangent factorised was positive definite
     factors = None  # of the last tangent, when positive definite without a shift
-    with AnalysisCache() as cache:  # pardiso's analysis of H's pattern, kept between steps
+    with AnalysisCache() if cache is None else nullcontext(cache) as cache:  # H's analysis, kept
         while it < max_iter:
             if done(rel):
                 message = "converged" if rel <= tol else "converged to the round-off floor"
