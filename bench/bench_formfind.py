@@ -4,19 +4,25 @@ The issue-20 row: the hexagon net n = 90 (side 6 m, 2790 particles), its six cor
 vertices supported, stretch, shear and bend springs (1e4 N/m, rest length = initial
 length), the default self-weight. Timed in this process, each as a ratio to one
 force-density sparse solve of the same net (the linear system of its stretch springs with
-q = K, PARDISO, analysis included): wall time and this process's CPU time (all threads;
-steadier than wall time on a shared machine). The solve and both Newtons are run
-``--repeat`` times interleaved (so a change of the machine's load touches all alike) and
-their medians kept:
+q = K, analysis included): ``hexfem.linalg.linear_solve`` (PARDISO's L D L^T with MKL's two
+refinement steps, the reference the issue measured) and, beside it, the same system by
+PARDISO's Cholesky without refinement (the cheapest solve of it; ``*_cholesky`` ratios).
+Wall time and this process's CPU time (all threads; steadier than wall time on a shared
+machine). The solves and the Newtons are run ``--repeat`` times interleaved (so a change
+of the machine's load touches all alike) and their medians kept:
 
-* ``newton``: the default solver (local relaxation of the part that carries the residual,
-  inertia-controlled shifts), to residual 1e-10;
-* ``newton_global``: the same Newton with local relaxation turned off (the method before
-  this change, apart from the shift search), to 1e-10;
+* ``newton``: the default solver (vertical start, steps on reused Cholesky factors, local
+  relaxation of the part that carries the residual, inertia-controlled shifts), to 1e-10;
+* ``newton_global``: the same Newton with local relaxation turned off, to 1e-10;
+* ``newton_plain``: Newton without the vertical start, the reused factors and local
+  relaxation (every step a fresh factorisation: the method before them), to 1e-10;
 * ``dr``: dynamic relaxation with kinetic damping (Barnes; what COMPAS's compas_dr does),
   to its default residual 1e-7 (one run);
 * ``rk4``: the paper's explicit damped dynamics, to 1e-7 (one run, capped by
-  ``--rk4-max-iter`` steps; its residual reached is recorded).
+  ``--rk4-max-iter`` steps; its residual reached is recorded);
+* ``compas_dr`` (with ``--compas-python PY``, an interpreter with compas_dr installed, or
+  when compas_dr imports here): COMPAS's ``dr_numpy`` on the same springs and loads, to
+  the same residual 1e-7 W, timed inside its own process (bench/compas_dr_run.py).
 
 Rows carry the iterations, factorisations of the whole tangent, local steps, the residual
 reached, the largest distance to Newton's positions (corner nets have several stable
@@ -26,13 +32,18 @@ states, so DR may settle in another one: the distance and the negative modes sho
 every solver, ratios to RK4 of the same n.
 
 Usage: python bench/bench_formfind.py [--repeat 3] [--n 90] [--rk4-max-iter 200000]
-                                      [--skip-dynamic] [--scaling [--quick]]
+                                      [--skip-dynamic] [--compas-python PY [--compas-time-limit 600]]
+                                      [--scaling [--quick]]
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import importlib.util
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -44,9 +55,9 @@ from common import growth_exponent, write_results  # noqa: E402
 
 from hexfem import hexagon_net  # noqa: E402
 from hexfem.formfinding import form_find, negative_modes  # noqa: E402
-from hexfem.formfinding import solvers  # noqa: E402
+from hexfem.formfinding import equilibrium, solvers  # noqa: E402
 from hexfem.formfinding.springs import spring_energy  # noqa: E402
-from hexfem.linalg import linear_solve  # noqa: E402
+from hexfem.linalg import factor_solve, linear_solve  # noqa: E402
 
 METHODS = ("newton", "dr", "rk4")
 
@@ -69,7 +80,7 @@ def clock(fn):
     return out, time.perf_counter() - t0, time.process_time() - c0
 
 
-def row(name, res, wall, cpu, fd_wall, fd_cpu, ref, fixed, loads):
+def row(name, res, wall, cpu, fd_wall, fd_cpu, ref, fixed, loads, chol_wall, chol_cpu):
     stats = res.equilibrium.solver_stats
     x = res.hanging
     return {
@@ -81,10 +92,16 @@ def row(name, res, wall, cpu, fd_wall, fd_cpu, ref, fixed, loads):
         "cpu_times_s": cpu,
         "time_ratio_to_force_density_solve": float(np.median(wall)) / fd_wall,
         "cpu_ratio_to_force_density_solve": float(np.median(cpu)) / fd_cpu,
+        "time_ratio_to_force_density_cholesky": float(np.median(wall)) / chol_wall,
+        "cpu_ratio_to_force_density_cholesky": float(np.median(cpu)) / chol_cpu,
         "iterations": res.iterations,
         "factorizations": stats.get("factorizations"),
         "local_iterations": stats.get("local_iterations"),
         "local_factorizations": stats.get("local_factorizations"),
+        "vertical_iterations": stats.get("vertical_iterations"),
+        "vertical_factorizations": stats.get("vertical_factorizations"),
+        "krylov_steps": stats.get("krylov_steps"),
+        "krylov_iterations": stats.get("krylov_iterations"),
         "saddle_escapes": stats.get("escapes"),
         "tol": res.equilibrium.tol,
         "residual_rel": res.residual_rel,
@@ -97,9 +114,54 @@ def row(name, res, wall, cpu, fd_wall, fd_cpu, ref, fixed, loads):
     }
 
 
-def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool) -> dict:
-    """Newton (with and without local relaxation) and the force-density solve, interleaved
-    ``repeat`` times so that a change of the machine's load touches all alike; DR and RK4 once."""
+def compas_dr_row(res, start, fixed, loads, python: str | None, time_limit: float) -> dict:
+    """COMPAS's dr_numpy on the net of ``res`` from the positions ``start`` (the flat net, as
+    every solver here starts) in its own interpreter (bench/compas_dr_run.py):
+    its wall time inside that process, iterations, and the residual and distance measured
+    here; stopped after ``time_limit`` s (then its time is a lower bound and its residual is
+    what it reached). ``{"measured": False, "reason": ...}`` without an interpreter that
+    has compas_dr."""
+    if python is None:
+        if importlib.util.find_spec("compas_dr") is None:
+            return {"solver": "compas_dr", "measured": False,
+                    "reason": "compas_dr is not installed here; give --compas-python PY (an "
+                              "interpreter with `pip install compas_dr`)"}
+        python = sys.executable
+    s = res.springs
+    weight = res.total_weight_n
+    with tempfile.TemporaryDirectory() as tmp:
+        net, out = Path(tmp) / "net.npz", Path(tmp) / "out.npz"
+        np.savez(net, vertices=start, pairs=s.pairs, stiffness=s.stiffness, rest_length=s.rest_length, loads=loads,
+                 fixed=np.flatnonzero(fixed), tol=1e-7 * weight, kmax=10_000_000, time_limit=time_limit)
+        subprocess.run([python, str(Path(__file__).resolve().parent / "compas_dr_run.py"), str(net), str(out)],
+                       check=True)
+        got = np.load(out)
+        x, elapsed, its = got["positions"], float(got["time_s"]), int(got["iterations"])
+        stopped = bool(got["stopped"])
+    prob = solvers.Problem(s, loads, fixed, weight)
+    return {"solver": "compas_dr", "measured": True, "python": python, "time_s": elapsed,
+            "iterations": its, "tol": 1e-7, "residual_rel": prob.rel(prob.forces(x)),
+            "stopped_at_time_limit": stopped, "time_limit_s": time_limit,
+            "converged": prob.rel(prob.forces(x)) <= 1e-7,
+            "max_distance_to_newton_m": float(np.abs(x - res.hanging).max()),
+            "negative_modes": negative_modes(s, fixed, x)}
+
+
+def plain_newton(find):
+    """``find`` with Newton's vertical start, reused factors and local relaxation off."""
+    saved = equilibrium.newton
+    equilibrium.newton = functools.partial(solvers.newton, localize=False, reuse=False, vertical=False)
+    try:
+        return find(tol=1e-10)
+    finally:
+        equilibrium.newton = saved
+
+
+def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool, compas_python: str | None,
+              compas_limit: float) -> dict:
+    """Newton (default, without local relaxation, plain) and the force-density solves,
+    interleaved ``repeat`` times so that a change of the machine's load touches all alike;
+    DR, RK4 and compas_dr once."""
     mesh = hexagon_net(n).mesh
 
     def find(**kwargs):
@@ -115,27 +177,37 @@ def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool) -> dict:
 
     newton = find(tol=1e-10)  # loads MKL and warms every cache
     lap, rhs = force_density_system(newton)
-    times = {k: ([], []) for k in ("fd", "newton", "newton_global")}
+    newtons = ("newton", "newton_global", "newton_plain")
+    times = {k: ([], []) for k in ("fd", "chol") + newtons}
     results = {}
+
+    def cholesky():
+        return factor_solve(lap, rhs, definite_first=True, refinement=0)[0]
+
     for _ in range(repeat):
-        for key, fn in (("fd", lambda: linear_solve(lap, rhs)), ("newton", lambda: find(tol=1e-10)),
-                        ("newton_global", find_global), ("fd", lambda: linear_solve(lap, rhs))):
+        for key, fn in (("fd", lambda: linear_solve(lap, rhs)), ("chol", cholesky),
+                        ("newton", lambda: find(tol=1e-10)), ("newton_global", find_global),
+                        ("newton_plain", lambda: plain_newton(find)), ("chol", cholesky),
+                        ("fd", lambda: linear_solve(lap, rhs))):
             out, wall, cpu = clock(fn)
             times[key][0].append(wall)
             times[key][1].append(cpu)
             results[key] = out
+    assert np.abs(results["chol"] - results["fd"]).max() <= 1e-9 * np.abs(results["fd"]).max()
     fd_wall, fd_cpu = float(np.median(times["fd"][0])), float(np.median(times["fd"][1]))
+    chol_wall, chol_cpu = float(np.median(times["chol"][0])), float(np.median(times["chol"][1]))
     fixed = np.zeros(mesh.n_vertices, bool)
     fixed[newton.supports] = True
     loads = np.zeros((mesh.n_vertices, 3))
     loads[:, 2] = -9.81 * newton.masses
     ref = results["newton"].hanging
-    rows = [row(k, results[k], *times[k], fd_wall, fd_cpu, ref, fixed, loads)
-            for k in ("newton", "newton_global")]
+    rows = [row(k, results[k], *times[k], fd_wall, fd_cpu, ref, fixed, loads, chol_wall, chol_cpu)
+            for k in newtons]
     if dynamic:
         for method, kwargs in (("dr", {}), ("rk4", {"max_iter": rk4_max_iter})):
             out, wall, cpu = clock(lambda: find(method=method, tol=1e-7, on_failure="warn", **kwargs))
-            rows.append(row(method, out, [wall], [cpu], fd_wall, fd_cpu, ref, fixed, loads))
+            rows.append(row(method, out, [wall], [cpu], fd_wall, fd_cpu, ref, fixed, loads, chol_wall,
+                            chol_cpu))
     by = {r["solver"]: r for r in rows}
     t_newton, c_newton = by["newton"]["time_s"], by["newton"]["cpu_s"]
     for r in rows:
@@ -146,12 +218,25 @@ def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool) -> dict:
               f"{r['cpu_ratio_to_force_density_solve']:6.1f} x)  it={r['iterations']:6d} "
               f"fact={r['factorizations']} local={r['local_iterations']} res={r['residual_rel']:.1e} "
               f"|x - newton|={r['max_distance_to_newton_m']:.1e} m neg={r['negative_modes']}", flush=True)
-    print(f"force density solve {fd_wall * 1e3:.1f} ms (CPU {fd_cpu * 1e3:.1f} ms)", flush=True)
+    print(f"force density solve {fd_wall * 1e3:.1f} ms (CPU {fd_cpu * 1e3:.1f} ms); by Cholesky "
+          f"{chol_wall * 1e3:.1f} ms (CPU {chol_cpu * 1e3:.1f} ms)", flush=True)
+    compas = compas_dr_row(results["newton"], mesh.vertices, fixed, loads, compas_python, compas_limit)
+    if compas["measured"]:
+        compas["time_ratio_to_newton"] = compas["time_s"] / t_newton
+        compas["time_ratio_to_force_density_solve"] = compas["time_s"] / fd_wall
+        print(f"n={n} corners compas_dr     {compas['time_s']:8.3f} s = {compas['time_ratio_to_newton']:.1f} x newton "
+              f"{'(stopped at the time limit) ' if compas['stopped_at_time_limit'] else ''}"
+              f"it={compas['iterations']} res={compas['residual_rel']:.1e} "
+              f"|x - newton|={compas['max_distance_to_newton_m']:.1e} m neg={compas['negative_modes']}", flush=True)
+    else:
+        print(f"compas_dr: not measured ({compas['reason']})", flush=True)
     return {
         "n": n, "supports": "corners", "vertices": mesh.n_vertices, "springs": newton.springs.n_springs,
         "repeat": repeat,
         "force_density_solve_s": fd_wall, "force_density_times_s": times["fd"][0],
         "force_density_cpu_s": fd_cpu, "force_density_cpu_times_s": times["fd"][1],
+        "force_density_cholesky_s": chol_wall, "force_density_cholesky_times_s": times["chol"][0],
+        "force_density_cholesky_cpu_s": chol_cpu, "force_density_cholesky_cpu_times_s": times["chol"][1],
         "goal_ratio_to_force_density_solve": 20.0,
         "goal_met_force_density": by["newton"]["time_ratio_to_force_density_solve"] <= 20.0,
         "newton_speedup_over_dr": by["dr"]["time_s"] / t_newton if "dr" in by else None,
@@ -159,6 +244,12 @@ def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool) -> dict:
         "goal_speedup_over_dr": 100.0,
         "goal_met_dr": (by["dr"]["time_s"] / t_newton >= 100.0) if "dr" in by else None,
         "newton_speedup_over_newton_global": by["newton_global"]["time_s"] / t_newton,
+        "newton_speedup_over_newton_plain": by["newton_plain"]["time_s"] / t_newton,
+        "newton_cpu_speedup_over_newton_plain": by["newton_plain"]["cpu_s"] / c_newton,
+        "compas_dr": compas,
+        "newton_speedup_over_compas_dr": compas["time_s"] / t_newton if compas["measured"] else None,
+        "goal_met_compas_dr": (compas["time_s"] / t_newton >= 100.0) if compas["measured"] else None,
+        "compas_dr_speedup_is_lower_bound": bool(compas.get("stopped_at_time_limit")) and not compas.get("converged"),
         "compas_dr_previous_session_s": 24.0,
         "rows": rows,
     }
@@ -228,6 +319,10 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="runs per median (default 3)")
     parser.add_argument("--rk4-max-iter", type=int, default=200_000, help="RK4 step cap (default 200000)")
     parser.add_argument("--skip-dynamic", action="store_true", help="Newton and force density only")
+    parser.add_argument("--compas-python", default=None,
+                        help="an interpreter with compas_dr installed, to time COMPAS's DR on the net")
+    parser.add_argument("--compas-time-limit", type=float, default=600.0,
+                        help="stop compas_dr after this many seconds (default 600)")
     parser.add_argument("--scaling", action="store_true", help="also the rows against n (slow)")
     parser.add_argument("--quick", action="store_true", help="scaling rows for n = 9, 18, 30 only")
     parser.add_argument("--tol", type=float, default=1e-8, help="dr / rk4 tolerance of the scaling rows")
@@ -235,9 +330,10 @@ def main() -> None:
     t0 = time.perf_counter()
     data = {
         "description": "form finding of the corner-supported hexagon net: newton, newton without local "
-                       "relaxation, dr and rk4, each as a ratio to one force-density solve of the same "
-                       "net in the same process",
-        "issue_row": issue_row(args.n, args.repeat, args.rk4_max_iter, not args.skip_dynamic),
+                       "relaxation, newton without its shortcuts, dr, rk4 and compas_dr, each as a ratio "
+                       "to one force-density solve of the same net in the same process",
+        "issue_row": issue_row(args.n, args.repeat, args.rk4_max_iter, not args.skip_dynamic,
+                               args.compas_python, args.compas_time_limit),
     }
     if args.scaling:
         data["scaling"] = scaling(args.quick, args.tol)
