@@ -329,16 +329,21 @@ def _shifted_step(asm: StiffnessAssembler, x: np.ndarray, r: np.ndarray, mu: flo
             return None, shift, below, d, h, None
 
 
-#: Steps on an earlier factorisation (a modified Newton with an inexact inner solve): while
-#: the last tangent factorised was positive definite without a shift, the next step solves
-#: the current tangent by conjugate gradients preconditioned with those factors, to a
-#: relative residual of at most KRYLOV_TOL (tighter as Newton converges: the relative
-#: residual of the net, square-rooted) in at most KRYLOV_MAX_ITER iterations (each one
-#: triangular solve, about a tenth of a factorisation). A step that needs more, meets
-#: non-positive curvature or is not taken in full by the line search sends Newton back to a
-#: fresh factorisation.
+#: Steps on an earlier factorisation (a modified Newton with an inexact inner solve): once
+#: the relative residual is below KRYLOV_BELOW (near the solution, where the tangent changes
+#: little from step to step) and while the last tangent factorised was positive definite
+#: without a shift, the next step solves the current tangent by conjugate gradients
+#: preconditioned with those factors, to a relative residual of at most KRYLOV_TOL (tighter
+#: as Newton converges: the relative residual of the net, square-rooted) in at most
+#: KRYLOV_MAX_ITER iterations (each one pair of triangular solves, a sixth to a tenth of a
+#: factorisation). A step that needs more, meets non-positive curvature or is not taken in
+#: full by the line search sends Newton back to a fresh factorisation. Measured on the
+#: n = 90 corner net (CPU time, interleaved, 4 runs each): without the gate 44x the
+#: force-density solve (most attempts far from the solution fail), gated at 1e-2 31x,
+#: without reuse 35x.
 KRYLOV_TOL = 1e-2
 KRYLOV_MAX_ITER = 10
+KRYLOV_BELOW = 1e-2
 
 
 def _krylov_step(h, r: np.ndarray, factors, rtol: float, max_iter: int):
@@ -542,7 +547,7 @@ def newton(prob: Problem, x: np.ndarray, tol: float, max_iter: int, predict: boo
             if done(rel):
                 message = "converged" if rel <= tol else "converged to the round-off floor"
                 break
-            if reuse and factors is not None and mu == 0.0:
+            if reuse and factors is not None and mu == 0.0 and rel <= KRYLOV_BELOW:
                 dx, k = _krylov_step(asm.product(x), r, factors, min(KRYLOV_TOL, np.sqrt(rel)),
                                      KRYLOV_MAX_ITER)
                 stats["krylov_iterations"] = stats.get("krylov_iterations", 0) + k
