@@ -12,16 +12,18 @@ Y = (rho a / 4 + D^2) / S (derived in the test, independently of the code's 3-D 
 
 The fitting rule (hexfem.fabrication.joints._apertures): an aperture of diameter d goes from its
 design place (a fraction along its lateral edge, e = screw_edge_distance into the face) to the
-nearest place where its circle lies inside the outer and the inner triangle and e clears the
+nearest place where its circle lies inside the outer and the inner triangle with FOLD_MATERIAL
+diameters of material to their edges (the folds) and e clears the
 free base edge, and the screw meets its wall (the vertical plane of u_k and z) ahead of it, d/2
 from the axis and above the wall's bottom z = -D; where the screw along the face normal cannot,
 a screw square to the wall. The nearest place is found here by enumerating the candidates of a
 2-D projection onto a polygon (the point itself, its projections onto each line, the lines'
 intersections) point by point in the face's 2-D frame (the code does the same in 3-D, vectorised;
 the half-planes here come from the hand geometry, not from the code). An upper bound of the largest screw:
-the inner triangle shrunk by d/2 is a wedge whose tip lies at Y = 2 t D / a + d / (2 sin beta)
-(beta its half apex angle), which must stay e = 2.5 d above the base: d_max =
-(S - 2 t D / a) / (2.5 + 1 / (2 sin beta)); the largest itself by bisection on the hand's polygon.
+the inner triangle shrunk by m d (a radius plus the material kept to a fold, m = 0.5 +
+FOLD_MATERIAL) is a wedge whose tip lies at Y = 2 t D / a + m d / sin beta (beta its half apex
+angle), which must stay e = 2.5 d above the base: d_max = (S - 2 t D / a) / (2.5 + m / sin beta);
+the largest itself by bisection on the hand's polygon.
 """
 
 from __future__ import annotations
@@ -43,7 +45,9 @@ RHO = A_ - 2 * T * S / D
 Y_BASE_IN = (RHO * A_ / 4 + D**2) / S
 TAN_BETA = (RHO * np.sqrt(3) / 2) / (Y_BASE_IN - Y_APEX_IN)
 SIN_BETA = TAN_BETA / np.hypot(1, TAN_BETA)
-D_MAX = (S - Y_APEX_IN) / (2.5 + 1 / (2 * SIN_BETA))
+# a bore keeps J.FOLD_MATERIAL diameters of material to the folds: its centre m d from them
+M_FOLD = 0.5 + J.FOLD_MATERIAL
+D_MAX = (S - Y_APEX_IN) / (2.5 + M_FOLD / SIN_BETA)
 ANGLES = np.radians([90.0, 210.0, 330.0])
 
 
@@ -100,9 +104,9 @@ def _frame(k=0):
 def _screw_lines(d, square=False):
     """Half-planes n . x >= b of the face frame (X, Y) where an aperture of diameter d fits, for a
     screw along -n_f (the face normal) or, ``square``, square to the wall of u_k (along -w, w = z x
-    u_k towards the face's side): its circle on the outer face inside the outer triangle (d/2 from
+    u_k towards the face's side): its circle on the outer face inside the outer triangle (m d from
     the lateral edges, 2.5 d from the base); where it leaves the plate (c + t / cos * axis) inside
-    the inner triangle by d/2; its hit on the wall's plane (hit = c + s axis, s = -(w . c) / (w .
+    the inner triangle by m d; its hit on the wall's plane (hit = c + s axis, s = -(w . c) / (w .
     axis)) ahead of it (s >= 0), d/2 from the axis (u_k . hit) and above the wall's bottom z = -D.
     Every condition is affine in (X, Y): its half-plane from three evaluations."""
     uk, e_hat, s_hat, n_f = _frame()
@@ -112,6 +116,7 @@ def _screw_lines(d, square=False):
     axis = -w if square else -n_f
     cos = -axis @ n_f
     h = np.sqrt(3) / 2
+    FOLD = M_FOLD * d
     corners = {"O": (0, 0), "P-": (-A_ * h, S), "P+": (A_ * h, S), "Q0": (0, Y_APEX_IN),
                "Q-": (-RHO * h, Y_BASE_IN), "Q+": (RHO * h, Y_BASE_IN)}
 
@@ -129,9 +134,9 @@ def _screw_lines(d, square=False):
         in2 = np.array([ex @ e_hat, ex @ s_hat])
         s = -(w @ c) / (w @ axis)
         hit = c + s * axis
-        return np.array([inside(out2, "O", "P-", "P+", d / 2), inside(out2, "O", "P+", "P-", d / 2),
-                         inside(out2, "P-", "P+", "O", 2.5 * d), inside(in2, "Q0", "Q-", "Q+", d / 2),
-                         inside(in2, "Q0", "Q+", "Q-", d / 2), inside(in2, "Q-", "Q+", "Q0", d / 2),
+        return np.array([inside(out2, "O", "P-", "P+", FOLD), inside(out2, "O", "P+", "P-", FOLD),
+                         inside(out2, "P-", "P+", "O", 2.5 * d), inside(in2, "Q0", "Q-", "Q+", FOLD),
+                         inside(in2, "Q0", "Q+", "Q-", FOLD), inside(in2, "Q-", "Q+", "Q0", FOLD),
                          s, uk @ hit - d / 2, z @ hit - (d / 2 - D)])
 
     f0 = conditions(0, 0)
@@ -220,6 +225,11 @@ def test_largest_screw_that_fits():
     Just below the limit the apertures next to the first edge of each face fit (the region is too
     small for a second one two diameters away), just above none; between the two limits only the
     screw square to the wall fits."""
+    # the screw square to the wall is inclined to the face by the angle between the face's normal
+    # n_f and the wall's normal w = z x u_k: 33.8 deg here, within the 45 deg a screw may lean
+    uk, _, _, n_f = _frame()
+    lean = np.degrees(np.arccos(abs(np.cross([0.0, 0.0, 1.0], uk) @ n_f)))
+    assert 30.0 < lean < J.MAX_SCREW_INCLINATION_DEG
     d_normal, d_square = _largest_by_hand(False), _largest_by_hand(True)
     assert 0.015 < d_normal < d_square < D_MAX < 0.03  # 19.2, 20.2 and 23.9 mm for a 58.5 mm x 104 mm face
     assert _joint(1.02 * d_square)[1] == 6
@@ -268,3 +278,4 @@ def test_placement_does_not_depend_on_where_the_joint_stands(d, at):
     there, dropped_there = _joint(d, screws_per_wall=2, at=at)
     assert dropped_here == dropped_there and here.shape == there.shape
     np.testing.assert_allclose(here, there, atol=1e-9)
+

@@ -116,13 +116,20 @@ def test_default_scene_keeps_planarization_within_five_percent_of_an_edge():
     assert pl.shape.nonconvex_faces.size == 0
 
 
-def test_default_scene_fabricates_its_joints():
-    # the default design must be buildable as drawn: every joint's shell fits its vertex (a
-    # fairness that moved the short boundary edges once left no room at joint_proportion 0.2)
+@pytest.fixture(scope="module")
+def default_stages():
+    """The default scene's grid, form, planar mesh and fabrication (about 2 s)."""
     scene = load_scene(SCENES_DIR / "pavilion.toml")
     out = {}
     for stage in pipeline_stages()[:4]:  # grid, formfind, planarize, fabricate
         out[stage.name] = stage.run(stage.params(scene), out)
+    return scene, out
+
+
+def test_default_scene_fabricates_its_joints(default_stages):
+    # the default design must be buildable as drawn: every joint's shell fits its vertex (a
+    # fairness that moved the short boundary edges once left no room at joint_proportion 0.2)
+    scene, out = default_stages
     fab = out["fabricate"]
     assert fab.options["joint_proportion"] == scene.fabricate.joint_proportion
     # one joint per vertex of the net, each on its node axis
@@ -135,3 +142,37 @@ def test_joint_proportion_scene_key_is_checked(bad):
 
     with pytest.raises(InputError, match="joint_proportion"):
         scene_from_dict({"name": "x", "fabricate": {"joint_proportion": bad}})
+
+
+def test_default_scene_bores_keep_material_to_the_folds_and_print_closed(default_stages):
+    """Every joint screw aperture of the default pavilion keeps FOLD_MATERIAL diameters of material
+    to the edges of its face's outer and inner triangles (measured here from the joint's corner
+    points), no screw leans more than MAX_SCREW_INCLINATION_DEG from its face's normal, and every
+    joint's print mesh with its bores is a closed surface. Apertures once moved onto the inner
+    triangle's edge (tangent bores: no material) or leant 87 deg: 189 of 216 STLs were open."""
+    from hexfem.fabrication.joints import FOLD_MATERIAL, MAX_SCREW_INCLINATION_DEG
+    from hexfem.fabrication.stl import check_closed_surface, joint_print_mesh
+
+    fab = default_stages[1]["fabricate"]
+    jo, h = fab.parts.joints, fab.parts.joints.holes
+    worst, open_meshes = np.inf, []
+    for j in range(jo.count):
+        pts, _ = jo.mesh(j)
+        k = int(jo.sides[j])
+        sel = np.flatnonzero(h.part == j)
+        nl, face_of = jo.lateral_faces(j, h.center[sel])
+        for hh, s in zip(sel, face_of):
+            lean = -(h.axis[hh] @ nl[s])  # cosine of the screw's angle to the face normal
+            assert lean >= np.cos(np.radians(MAX_SCREW_INCLINATION_DEG)) - 1e-12
+            exit_ = h.center[hh] + jo.thickness / lean * h.axis[hh]  # where the screw leaves the plate
+            for tri, c in ((pts[[0, 1 + s, 1 + (s + 1) % k]], h.center[hh]),
+                           (pts[[k + 1, k + 2 + s, k + 2 + (s + 1) % k]], exit_)):
+                for a in range(3):
+                    p, q, o = tri[a], tri[(a + 1) % 3], tri[(a + 2) % 3]
+                    w = np.cross(nl[s], q - p)
+                    w /= np.linalg.norm(w) * np.sign((o - p) @ w)
+                    worst = min(worst, ((c - p) @ w - 0.5 * h.diameter[hh]) / h.diameter[hh])
+        if not check_closed_surface(*joint_print_mesh(fab, j))["watertight"]:
+            open_meshes.append(int(jo.vertex[j]))
+    assert h.count > 1000 and open_meshes == []
+    assert worst >= FOLD_MATERIAL - 1e-9

@@ -31,6 +31,15 @@ __all__ = ["Joints", "build_joints", "screw_positions", "vertex_edges", "MAX_SCR
 SCREW_POSITION = (0.5, 0.7)
 #: Largest number of screws from one lateral face into each wall it meets.
 MAX_SCREWS_PER_WALL = 3
+#: Material kept between a screw's bore and the folds of its face (the outer and inner lateral
+#: edges, where the face turns into its neighbours), in screw diameters. A bore tangent to a
+#: fold leaves a knife edge of nothing: not printable, and its STL not closed.
+FOLD_MATERIAL = 0.5
+#: Largest angle [deg] between a screw set square to its wall and its face's normal (at 45 deg
+#: its bore runs 1.4 t through the printed plate): beyond it the screw would run along the plate
+#: (a slot, not a bore: at 87 deg a 5 mm shell would need a 100 mm long hole) and the aperture is
+#: dropped instead.
+MAX_SCREW_INCLINATION_DEG = 45.0
 
 
 def screw_positions(screws_per_wall: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -403,9 +412,10 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
     nearest place where it fits:
 
     * its circle inside the outer triangle and, where the screw leaves the plate, inside the
-      inner triangle (a radius from the lateral edges, the folds where the face continues into
-      its neighbours: at a sharp fold the inner lateral edge lies well inside the outer one,
-      and between them the shell is a solid wedge, not the face's plate);
+      inner triangle, with :data:`FOLD_MATERIAL` diameters of material to the lateral edges (the
+      folds where the face continues into its neighbours: at a sharp fold the inner lateral edge
+      lies well inside the outer one, and between them the shell is a solid wedge, not the
+      face's plate) and to the inner base edge;
     * ``screw_edge_distance`` of material towards the free base edge;
     * its screw meets the wall of its lateral edge inside the cup, a radius from the wall's end
       on the node axis and from the cup's base (:func:`_reach_wall`; the wall's own outline is
@@ -416,7 +426,8 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
     Where no place on the face lets a screw along the face normal reach its wall (a face nearly
     square to its wall: a panel corner of a few degrees), the screw is set square to the wall
     instead, through the face at an angle (its hole is then longer than t), under the same
-    rules. An aperture is dropped only when neither fits.
+    rules, if that angle is at most :data:`MAX_SCREW_INCLINATION_DEG`. An aperture is dropped
+    only when neither fits.
 
     Returns the apertures (Holes per group and side), the screws for the pilot holes
     ``(edge ids, centres, axes, vertex ids)`` and the number of apertures that do not fit.
@@ -442,8 +453,9 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
             qo = np.roll(q, -1, axis=1) if side == 0 else q
             w = _in_plane_normal(apex_b, pe, other)  # into the outer face from its lateral edge
             design = apex_b + fraction * (pe - apex_b) + screw_edge_distance * w
-            outer = [(apex_b, pe, other, r), (apex_b, other, pe, r), (pe, other, apex_b, screw_edge_distance)]
-            inner = [(q_apex_b, qe, qo, r), (q_apex_b, qo, qe, r), (qe, qo, q_apex_b, r)]
+            fold = r + FOLD_MATERIAL * screw_diameter  # centre to fold: a radius, then the material
+            outer = [(apex_b, pe, other, fold), (apex_b, other, pe, fold), (pe, other, apex_b, screw_edge_distance)]
+            inner = [(q_apex_b, qe, qo, fold), (q_apex_b, qo, qe, fold), (qe, qo, q_apex_b, fold)]
             geo = dict(apex=apex_b, pe=pe, nl=nl, n_axis=n_b, thickness=thickness, depth=depth, r=r)
             tol = -1e-9 * screw_diameter
             wn = unit(np.cross(pe - apex_b, n_b))
@@ -455,7 +467,8 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
                 axis = -nl
                 if np.any(slack < tol):
                     c2, slack2, through2 = _place(design, square, outer, inner, extra=extra, **geo)
-                    use = (slack < tol) & (slack2 >= tol)
+                    drivable = np.einsum("gkj,gkj->gk", square, -nl) >= np.cos(np.radians(MAX_SCREW_INCLINATION_DEG))
+                    use = (slack < tol) & (slack2 >= tol) & drivable
                     c, slack, through = (np.where(use[..., None], c2, c), np.where(use, slack2, slack),
                                          np.where(use, through2, through))
                     axis = np.where(use[..., None], square, axis)

@@ -55,7 +55,8 @@ def joint_print_mesh(fab: Fabrication, j: int, *, segments: int = 24) -> tuple[n
     """Closed triangle mesh of joint ``j`` with its screw apertures, in metres.
 
     Every aperture is a ``segments``-gon on the outer and the inner lateral face joined by a
-    strip (the bore). Each lateral face is triangulated by Delaunay of its three corners and
+    strip (the bore) along the screw's axis: a circle of the screw's diameter about the axis,
+    an ellipse on the faces where the screw is inclined to them. Each lateral face is triangulated by Delaunay of its three corners and
     its aperture polygons (the polygon edges are Delaunay edges since no other point lies
     near them), dropping the triangles inside an aperture; faces share only their corners, so
     the mesh is closed. Triangles are oriented outwards.
@@ -81,11 +82,17 @@ def joint_print_mesh(fab: Fabrication, j: int, *, segments: int = 24) -> tuple[n
         hs = sel[face_of == s]
         rings_o, rings_i = [], []
         for hh in hs:
-            c, r = h.center[hh], 0.5 * h.diameter[hh]
-            ring = c + r * (np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2)
+            c, r, ax = h.center[hh], 0.5 * h.diameter[hh], h.axis[hh]
+            # a circle about the axis (in e1's direction first), carried along the axis onto the
+            # outer face, and t / cos further onto the inner face
+            u1 = e1 - (e1 @ ax) * ax
+            u1 /= np.linalg.norm(u1)
+            u2 = np.cross(ax, u1)
+            circle = r * (np.cos(theta)[:, None] * u1 + np.sin(theta)[:, None] * u2)
+            ring = c + circle - np.outer(circle @ nl[s] / (ax @ nl[s]), ax)
             io = n0 + np.arange(segments)
             ii = io + segments
-            points += [ring, ring - t_shell * nl[s]]
+            points += [ring, ring + t_shell / -(ax @ nl[s]) * ax]
             n0 += 2 * segments
             rings_o.append(io)
             rings_i.append(ii)
@@ -103,10 +110,14 @@ def joint_print_mesh(fab: Fabrication, j: int, *, segments: int = 24) -> tuple[n
                 t = Delaunay(xy).simplices
                 cen = xy[t].mean(axis=1)
                 keep = np.ones(len(t), bool)
+                # a triangle is inside a bore where its centroid is closer to the screw's axis than
+                # the polygon's inner radius (the centroid put back into the face's plane)
+                depth = 0.0 if normal is nl[s] else t_shell
+                cen3 = A + cen[:, :1] * e1 + cen[:, 1:] * e2 - depth * nl[s]
                 for hh in hs:
-                    c = h.center[hh] - (0.0 if normal is nl[s] else t_shell) * nl[s]
-                    cxy = np.array([(c - A) @ e1, (c - A) @ e2])
-                    keep &= np.linalg.norm(cen - cxy, axis=1) > 0.5 * h.diameter[hh] * np.cos(np.pi / segments)
+                    rel = cen3 - h.center[hh]
+                    off = np.linalg.norm(rel - np.outer(rel @ h.axis[hh], h.axis[hh]), axis=1)
+                    keep &= off > 0.5 * h.diameter[hh] * np.cos(np.pi / segments)
                 t = t[keep]
             t = ids[t]
             nrm = np.cross(allp[t[:, 1]] - allp[t[:, 0]], allp[t[:, 2]] - allp[t[:, 0]])
