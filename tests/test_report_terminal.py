@@ -54,6 +54,9 @@ name = "wide"
 [grid]
 n = 6
 side = 2000.0
+[formfind]
+springs = ["stretch"]     # force densities: a linear form finding that always reaches its rise
+rest_length_factor = 0.0
 [fabricate]
 edev_limit = 0.5
 [analysis]
@@ -67,13 +70,14 @@ def test_warnings_inside_sweep_workers_are_one_line(tmp_path):
     pytest.importorskip("distributed", reason="the sweep extra (make setup installs it)")
     (tmp_path / "wide.toml").write_text(SWEEP_SCENE)
     # one variant on a one-worker local cluster: its form finding warns (2 km) in the worker and
-    # then fails (the rise cannot be reached); the failure is recorded, not a dask traceback
-    proc = hexfem("sweep", "wide.toml", "--vary", "formfind.rise=1.0", "--local", "--workers", "1",
+    # its fabrication then refuses a 1 km joint shell; the failure is recorded, not a dask traceback
+    # (the variant once relied on a rise the solver could not reach: a solver's limit, not a contract)
+    proc = hexfem("sweep", "wide.toml", "--vary", "fabricate.joint_thickness=1000.0", "--local", "--workers", "1",
                   "--no-reports", "--no-cache", "-o", "out", cwd=tmp_path)
     assert proc.returncode == 1, proc.stderr
     assert _untidy(proc.stderr) == []
     assert any(re.fullmatch(r"hexfem: warning: the net spans 1667 m: .*", ln) for ln in proc.stderr.splitlines())
-    assert "failed (input): rise 1 m cannot be reached" in proc.stderr
+    assert "failed (input): joint_thickness=1000.0 m is too large for the joint" in proc.stderr
     assert "distributed" not in proc.stderr
 
 
