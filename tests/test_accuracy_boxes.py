@@ -46,7 +46,7 @@ def targeted(request):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         ta = targeted_analysis(st, sup, loads, model="shell", tol=0.02, max_dofs=60_000)
-    return st, sup, loads, ta
+    return st, sup, loads, ta, request.param
 
 
 def test_strong_support_points_are_resolved(targeted):
@@ -56,7 +56,7 @@ def test_strong_support_points_are_resolved(targeted):
     # at most R / 2 (its rim resolved, RIM_RESOLVED of hexfem.fem.accuracy.measures)
     from hexfem.fem.adapt import stress_indicator
 
-    st, sup, loads, ta = targeted
+    st, sup, loads, ta, _ = targeted
     sing = ta.singular
     feet = sing.strong(ta.tols["max_von_mises"]) & np.isin(sing.kinds, BALL_KINDS)
     assert feet.sum() >= 3
@@ -71,8 +71,11 @@ def test_estimates_bound_the_error_against_a_finer_reference(targeted):
     # the reference: the sequence's own size field two levels beyond its finest mesh (4 times
     # the elements). Every estimate made must bound the true error of the finest mesh against
     # it (an estimate is an error bound with its safety factor); a quantity without an estimate
-    # (differences not shrinking) must not be called met.
-    st, sup, loads, ta = targeted
+    # (differences not shrinking) must not be called met. The two-ply boxes (as fabricated, the
+    # default) must give at least one estimate; the one-ply model of the same fabrication (walls
+    # of one ply on interior edges, bevelled panels) diverges mildly on this dome (largest
+    # displacement steps +0.14 %, +0.36 %; stress +1.3 %, +1.4 %) and must then say "not estimable".
+    st, sup, loads, ta, plies = targeted
     assert ta.error_estimate()["meshes"] >= 3
     h, fld = ta.refined(2)
     ref = solve_shell(st, sup, loads, surface=mesh_parts(st.mesh, mesh_size=h, element="quad", size_field=fld,
@@ -88,4 +91,7 @@ def test_estimates_bound_the_error_against_a_finer_reference(targeted):
             assert true <= e.gci, (name, true, e.gci)
         else:
             assert ta.verdict != "met"
-    assert made >= 1
+    if plies == 2:
+        assert made >= 1
+    elif made == 0:
+        assert ta.verdict == "not estimable"
