@@ -301,6 +301,17 @@ def test_newton_reaches_equilibrium_by_independent_forces(n, supports):
     assert np.abs(reaction.sum(axis=0) - [0, 0, res.total_weight_n]).max() <= 1e-10 * res.total_weight_n
 
 
+def _corner_net_45():
+    """The n = 45 corner net, its form found to 1e-12 (springs, masses), supports and loads."""
+    mesh = hexagon_net(45).mesh
+    ref = form_find(mesh, tol=1e-12, check_stability=False)
+    fixed = np.zeros(mesh.n_vertices, bool)
+    fixed[ref.supports] = True
+    loads = np.zeros((mesh.n_vertices, 3))
+    loads[:, 2] = -9.81 * ref.masses
+    return mesh, ref, fixed, loads
+
+
 def test_local_relaxation_reaches_the_same_equilibrium_as_plain_newton():
     """With corner supports the net has several stable states (see below). Relaxing the
     free edges alone first must not send Newton to another one: the result equals that of
@@ -310,12 +321,7 @@ def test_local_relaxation_reaches_the_same_equilibrium_as_plain_newton():
     n <= 30 two rings of them are most of the net, and nothing is relaxed alone)."""
     from hexfem.formfinding.solvers import Problem, newton
 
-    mesh = hexagon_net(45).mesh
-    ref = form_find(mesh, tol=1e-12, check_stability=False)
-    fixed = np.zeros(mesh.n_vertices, bool)
-    fixed[ref.supports] = True
-    loads = np.zeros((mesh.n_vertices, 3))
-    loads[:, 2] = -9.81 * ref.masses
+    mesh, ref, fixed, loads = _corner_net_45()
     out = {}
     for local in (True, False):
         prob = Problem(ref.springs, loads, fixed, ref.total_weight_n)
@@ -337,12 +343,7 @@ def test_shortcuts_reach_the_same_equilibrium_as_plain_newton():
     lambda_min the smallest eigenvalue of the tangent (computed here by Lanczos)."""
     from hexfem.formfinding.solvers import Problem, newton
 
-    mesh = hexagon_net(45).mesh
-    ref = form_find(mesh, tol=1e-12, check_stability=False)
-    fixed = np.zeros(mesh.n_vertices, bool)
-    fixed[ref.supports] = True
-    loads = np.zeros((mesh.n_vertices, 3))
-    loads[:, 2] = -9.81 * ref.masses
+    mesh, ref, fixed, loads = _corner_net_45()
     out = {}
     for on in (True, False):
         prob = Problem(ref.springs, loads, fixed, ref.total_weight_n)
