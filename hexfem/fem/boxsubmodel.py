@@ -22,8 +22,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..net.polymesh import PolyMesh
-from .submodel import (JointSubmodel, _driven_by_shell, _holes_in, _mesh_pieces, _nodal_von_mises, _region_system,
-                       arc_polygon, segment_distance)
+from .submodel import (JointSubmodel, _cut_equilibrium_error, _driven_by_shell, _holes_in, _mesh_pieces,
+                       _nodal_von_mises, _region_system, corner_sector, segment_distance)
 
 __all__ = ["box_joint_submodel", "box_holes"]
 
@@ -72,12 +72,7 @@ def _pieces(boxes, v: int, R: float, arc_step: float):
             continue
         i = loop.index(v)
         p1, p2 = top_point(loop[(i + 1) % len(loop)]), top_point(loop[i - 1])
-        a, c = verts[p1] - centre, verts[p2] - centre
-        ang = float(np.arctan2(np.dot(np.cross(a, c), n[f]), np.dot(a, c)))
-        ang = ang + 2 * np.pi if ang <= 0 else ang
-        if ang > np.pi * (1 - 1e-9):
-            raise InputError(f"face {f} has a reflex or straight corner at vertex {v}; cannot cut a joint there")
-        ids, seg = arc_polygon(verts, 0, p1, p2, ang, n[f], R, arc_step)
+        ids, seg = corner_sector(verts, centre, p1, p2, n[f], R, arc_step, face=f, vertex=v)
         polys.append(ids)
         src.append(f)
         cuts += seg
@@ -277,8 +272,7 @@ def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=N
         "global_max_von_mises_pa": glob_max,
         "stress_ratio_to_global": sub_max / glob_max if glob_max > 0 else None,
         "max_von_mises_at_holes_pa": hole_vm,
-        "equilibrium_error": float(np.linalg.norm(r.sum(axis=0) + applied)
-                                   / max(np.abs(r).sum(axis=0).max(), np.linalg.norm(applied), 1e-300)),
+        "equilibrium_error": _cut_equilibrium_error(r, applied),
         "backward_error": lin.info.get("backward_error"),
         "time_s": dict(timings, total=time.perf_counter() - t_start),
     }

@@ -161,19 +161,25 @@ def _sector_pieces(mesh: PolyMesh, v: int, radius: float, arc_step: float):
         i = loop.index(v)
         nxt, prv = loop[(i + 1) % len(loop)], loop[i - 1]
         p1, p2 = point_on_edge(v, nxt), point_on_edge(v, prv)
-        a = verts[p1] - centre
-        b = verts[p2] - centre
-        ang = float(np.arctan2(np.dot(np.cross(a, b), n[f]), np.dot(a, b)))
-        if ang <= 0:
-            ang += 2 * np.pi
-        if ang > np.pi * (1 - 1e-9):
-            raise InputError(f"face {f} has a reflex or straight corner at vertex {v}; cannot cut a joint there")
-        ids, seg = arc_polygon(verts, 0, p1, p2, ang, n[f], radius, arc_step)
+        ids, seg = corner_sector(verts, centre, p1, p2, n[f], radius, arc_step, face=f, vertex=v)
         polys.append(ids)
         src.append(f)
         arcs += seg
     pieces = PolyMesh.from_faces(np.asarray(verts), polys)
     return pieces, np.asarray(src, dtype=np.int64), np.asarray(arcs)
+
+
+def corner_sector(verts, centre, p1, p2, normal, radius, arc_step, *, face, vertex):
+    """The sector polygon of a face's corner at ``centre`` between its edge points ``p1`` and
+    ``p2`` (indices into ``verts``, the centre at index 0), cut by an arc of ``radius``
+    (:func:`arc_polygon`); a reflex or straight corner is refused."""
+    a, b = verts[p1] - centre, verts[p2] - centre
+    ang = float(np.arctan2(np.dot(np.cross(a, b), normal), np.dot(a, b)))
+    if ang <= 0:
+        ang += 2 * np.pi
+    if ang > np.pi * (1 - 1e-9):
+        raise InputError(f"face {face} has a reflex or straight corner at vertex {vertex}; cannot cut a joint there")
+    return arc_polygon(verts, 0, p1, p2, ang, normal, radius, arc_step)
 
 
 def arc_polygon(verts: list, c: int, p1: int, p2: int, angle: float, normal, radius: float, arc_step: float):
@@ -499,15 +505,19 @@ def joint_submodel(
         "global_max_von_mises_pa": glob_max,
         "stress_ratio_to_global": sub_max / glob_max if glob_max > 0 else None,
         "max_von_mises_at_holes_pa": hole_vm,
-        # |sum of cut reactions + loads| / the larger of |cut reactions| and |loads|
-        "equilibrium_error": float(np.linalg.norm(r.sum(axis=0) + applied)
-                                   / max(np.abs(r).sum(axis=0).max(), np.linalg.norm(applied), 1e-300)),
+        "equilibrium_error": _cut_equilibrium_error(r, applied),
         "backward_error": lin.info.get("backward_error"),
         "time_s": dict(timings, total=time.perf_counter() - t_start),
     }
     log.info("joint sub-model at vertex %d: R = %.3g m, %d DOFs, %d holes, max von Mises %.4g Pa (global %.4g Pa)",
              v, R, res.dofs, len(hc), sub_max, glob_max)
     return JointSubmodel(vertex=v, centre=centre.copy(), radius=R, band=band, result=res, summary=summary)
+
+
+def _cut_equilibrium_error(reactions: np.ndarray, applied: np.ndarray) -> float:
+    """|sum of the cut's nodal reactions + the loads inside| / the larger of |reactions| and |loads|."""
+    return float(np.linalg.norm(reactions.sum(axis=0) + applied)
+                 / max(np.abs(reactions).sum(axis=0).max(), np.linalg.norm(applied), 1e-300))
 
 
 def _tet_elasticity(structure: Structure, tet_parts: np.ndarray):
