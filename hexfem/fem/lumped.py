@@ -43,22 +43,30 @@ def line_mass_weights(points: np.ndarray, segments: np.ndarray, *, tol: float) -
     -------
     list of (ids (n,), shares (n,))
     """
+    from scipy.spatial import cKDTree
+
     points = np.asarray(points, dtype=float)
+    segments = np.asarray(segments, dtype=float).reshape(-1, 2, 3)
+    # Candidates by a KD-tree: a node within tol of a segment lies within half its length + tol
+    # of its midpoint (a superset, so the exact test below decides as before, at a fraction of the cost).
+    mid = 0.5 * (segments[:, 0] + segments[:, 1])
+    reach = 0.5 * np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1) + tol
+    near = cKDTree(points).query_ball_point(mid, reach * (1 + 1e-12)) if len(segments) else []
     out = []
-    for a, b in np.asarray(segments, dtype=float).reshape(-1, 2, 3):
+    for (a, b), cand in zip(segments, near):
+        cand = np.asarray(cand, dtype=np.int64)
         ab = b - a
         length2 = float(ab @ ab)
-        t = (points - a) @ ab / length2
+        t = (points[cand] - a) @ ab / length2
         on = (t >= -tol / np.sqrt(length2)) & (t <= 1 + tol / np.sqrt(length2))
-        on &= np.linalg.norm(points - (a + np.clip(t, 0, 1)[:, None] * ab), axis=1) <= tol
-        ids = np.flatnonzero(on)
+        on &= np.linalg.norm(points[cand] - (a + np.clip(t, 0, 1)[:, None] * ab), axis=1) <= tol
+        ids, ts = cand[on], np.clip(t[on], 0.0, 1.0)
         if ids.size < 2:
             raise InputError(
                 f"the lumped mass on the line {a.round(6).tolist()} - {b.round(6).tolist()} m meets "
                 f"{ids.size} node(s) of the mesh; it must run along element edges"
             )
-        ts = np.clip(t[ids], 0.0, 1.0)
-        order = np.argsort(ts)
+        order = np.lexsort((ids, ts))  # along the segment (ties by node id, as the full scan gave)
         ids, ts = ids[order], ts[order]
         if ts[0] > 1e-6 or ts[-1] < 1 - 1e-6:
             raise InputError(
