@@ -558,3 +558,104 @@ def test_sharp_box_corners_get_butt_joints():
     for i in range(len(solids)):
         for j in range(i + 1, len(solids)):
             assert _margin(solids[i], solids[j]) <= 1e-12
+
+
+def _sharp_corner_beside_a_box(t=0.012):
+    """The 20 degree corner of test_sharp_box_corners_get_butt_joints with a third box across its
+    edge 4-5: at vertex 4 the corner of box 1 is between the boundary edge 1-4 and the interior
+    edge 4-5 (box 2, a near-square quad, across it)."""
+    from hexfem.net.polymesh import PolyMesh
+
+    a = np.radians(20.0)
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2.5, 0, 0],
+                  [2.5 - 1.2 * np.cos(a), 1.2 * np.sin(a), 0], [2.8, 0.9, 0],
+                  [2.5 - 1.2 * np.cos(a), 1.2 * np.sin(a) + 0.9, 0]], float)
+    mesh = PolyMesh.from_faces(v, [[0, 1, 2, 3], [1, 4, 5, 2], [5, 4, 6, 7]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        fab = fabricate(mesh, wall_height=0.1, wall_thickness=t, joint_proportion=0.4)
+    return a, v, mesh, fab
+
+
+def test_at_a_sharp_corner_the_boundary_ply_runs_through():
+    """At a butt corner of a boundary wall and an interior one, the boundary ply runs through to
+    the axis (only the joint's outer face reaches it, from outside) and the interior ply stops on
+    its inner face: its outer face ends t / sin 20 deg short of the vertex along 4 -> 5 (by hand)."""
+    t = 0.012
+    a, v, mesh, fab = _sharp_corner_beside_a_box(t)
+    pl = fab.parts.plies
+    ends = [tuple(fab.parts.walls.edges[e]) for e in pl.edge]
+    boundary = [m for m in range(pl.count) if ends[m] == (1, 4)][0]
+    interior = [m for m in range(pl.count) if set(ends[m]) == {4, 5} and pl.face[m] == 1][0]
+    np.testing.assert_allclose(pl.outer[boundary, 1], v[4], atol=1e-12)
+    end = 0 if ends[interior][0] == 4 else 1
+    np.testing.assert_allclose(pl.outer[interior, end], v[4] + t / np.sin(a) * (v[5] - v[4]) / 1.2, atol=1e-12)
+    assert pl.butt[boundary, 1] and pl.butt[interior, end]
+
+
+def test_every_pilot_passes_through_its_ply_as_built(sphere):
+    """Each screw's line meets the ply holding its pilot on both faces a radius inside their
+    outlines (the ply's own corners: mitres, butt ends, bevelled top), measured here from the
+    corners (line-plane intersections, distances to the outline's edges in 3-D); on the sharp
+    corner net and on the sphere net. The wall-plane rule before it left screws whose line leaves
+    the ply (through a mitred end on the inner face): checked by building the joints without the
+    plies, which fails the same measurement on the sharp corner net."""
+    from hexfem.fabrication import stage
+
+    def worst(fab):
+        pl, jo = fab.parts.plies, fab.parts.joints
+        h = pl.holes
+        r = 0.5 * float(np.max(jo.holes.diameter))
+        out = np.inf
+        for k in np.flatnonzero(h.kind == "pilot"):
+            m = h.part[k]
+            for quad in (pl.outer[m], pl.inner[m]):
+                n = pl.normal[m]
+                hit = h.center[k] + ((quad[0] - h.center[k]) @ n) / (h.axis[k] @ n) * h.axis[k]
+                c = quad.mean(axis=0)
+                for i in range(4):
+                    p, q = quad[i], quad[(i + 1) % 4]
+                    e = (q - p) / np.linalg.norm(q - p)
+                    inward = (c - p) - ((c - p) @ e) * e
+                    out = min(out, float((hit - p) @ (inward / np.linalg.norm(inward))) - r)
+        return out
+
+    _, _, _, sharp = _sharp_corner_beside_a_box()
+    assert worst(sharp) >= -1e-9 and worst(sphere[2]) >= -1e-9
+    original = stage.build_joints
+    try:
+        stage.build_joints = lambda *a, **kw: original(*a, **{**kw, "plies": None})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", GeometryWarning)
+            old = _sharp_corner_beside_a_box()[3]
+    finally:
+        stage.build_joints = original
+    assert worst(old) < -1e-4
+
+
+def test_screws_from_outside_join_the_box_of_the_boundary_wall_they_enter(sphere):
+    """At a two-face boundary vertex the joint's third face lies outside the structure: its screws
+    go into the boundary walls' only plies, so they join those walls' boxes (the joint check used
+    to give them to the boxes holding both of the face's walls: none). Each such screw's pilot
+    lies on the plane of one boundary wall, the box is that edge's only face."""
+    from hexfem.fem.boxes import panel_boxes
+    from hexfem.fem.jointcheck import _geometry
+
+    mesh, _, fab = sphere
+    boxes = panel_boxes(fab, wall_plies=2)
+    _, screws, _, _ = _geometry(fab, boxes)
+    jo, w = fab.parts.joints, fab.parts.walls
+    ef, count = np.asarray(mesh.edge_faces), mesh.edge_face_count
+    outside = 0
+    for (v, b), (pts, _, _) in screws.items():
+        jj = int(np.flatnonzero(jo.vertex == v)[0])
+        k = int(jo.sides[jj])
+        _, face_of = jo.lateral_faces(jj, pts)
+        for x, s in zip(pts, face_of):
+            e1, e2 = jo.edge_of_side[jj, s], jo.edge_of_side[jj, (s + 1) % k]
+            if min(e1, e2) < 0 or count[e1] != 1 or count[e2] != 1:
+                continue  # a face inside a box (or beside a virtual side)
+            outside += 1
+            near = min((e1, e2), key=lambda e: abs((x - w.corners[e, 0]) @ w.normal[e]))
+            assert b == max(ef[near])  # the boundary edge's only face (the other entry is -1)
+    assert outside > 0

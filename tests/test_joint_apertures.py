@@ -51,9 +51,35 @@ D_MAX = (S - Y_APEX_IN) / (2.5 + M_FOLD / SIN_BETA)
 ANGLES = np.radians([90.0, 210.0, 330.0])
 
 
-def _joint(screw_diameter: float, screws_per_wall: int = 1, at=(0.0, 0.0, 0.0)):
+def _hand_plies(net, t_w):
+    """The wall plies of the three rhombi at the centre joint, by hand: wall k is the vertical plane
+    of u_k and z; each box (face k, between u_k and u_k+1) has a ply on each of its two walls, on
+    its side, t_w thick, from the panel's underside z = 0 to the wall's bottom z = -D. Its outer
+    face runs from the axis; at the 120 deg box corner its end is mitred on the corner's bisector
+    plane, so the inner face (t_w into the box) ends t_w / tan(60 deg) = t_w / sqrt(3) from the
+    axis along u_k. Only the centre edges' plies (the joint's walls) are given."""
+    z = np.array([0.0, 0.0, 1.0])
+    edge, normal, outer, inner = [], [], [], []
+    for k in range(3):
+        uk = np.array([np.cos(ANGLES[k]), np.sin(ANGLES[k]), 0.0])
+        e = int(np.flatnonzero(np.all(np.sort(net.edges, axis=1) == [0, 1 + k], axis=1))[0])
+        for other in (k + 1, k - 1):  # the boxes on either side of wall k
+            uo = np.array([np.cos(ANGLES[other % 3]), np.sin(ANGLES[other % 3]), 0.0])
+            w = np.cross(z, uk)
+            w = w if w @ uo > 0 else -w
+            quad = np.array([[0, 0, 0], L * uk, L * uk - D * z, -D * z], float)
+            set_back = np.array([t_w / np.sqrt(3), 0, 0, t_w / np.sqrt(3)])[:, None] * uk
+            edge.append(e)
+            normal.append(w)
+            outer.append(quad)
+            inner.append(quad + t_w * w + set_back)
+    return {"edge": np.array(edge), "normal": np.array(normal), "outer": np.array(outer), "inner": np.array(inner)}
+
+
+def _joint(screw_diameter: float, screws_per_wall: int = 1, at=(0.0, 0.0, 0.0), ply_thickness=None):
     """The code's apertures of the joint at the centre of three rhombi (only that joint is built),
-    the net moved by ``at``; centres returned relative to the joint's apex."""
+    the net moved by ``at``; centres returned relative to the joint's apex. With ``ply_thickness``
+    the screws must pass through the hand's plies (:func:`_hand_plies`)."""
     u = np.column_stack([np.cos(ANGLES), np.sin(ANGLES), np.zeros(3)])
     v = np.vstack([[0, 0, 0], L * u, L * (u + np.roll(u, -1, axis=0))]) + np.asarray(at)
     net = PolyMesh.from_faces(v, [[0, 1 + k, 4 + k, 1 + (k + 1) % 3] for k in range(3)])
@@ -62,10 +88,15 @@ def _joint(screw_diameter: float, screws_per_wall: int = 1, at=(0.0, 0.0, 0.0)):
     g = np.array([0])
     eg, nl, apex, p, q_apex, q = J._pyramids(net, n_vertex, g, 3, 3, offs, eids, others,
                                              proportion=LAM, depth=D, thickness=T)
+    plies = None
+    if ply_thickness is not None:
+        plies = _hand_plies(net, ply_thickness)
+        plies["outer"] = plies["outer"] + np.asarray(at)
+        plies["inner"] = plies["inner"] + np.asarray(at)
     holes, _, dropped = J._apertures([(np.array([0]), 3, nl, apex, p, q_apex, q, n_vertex[g])], eg, g,
                                      thickness=T, screw_diameter=screw_diameter,
                                      screw_edge_distance=2.5 * screw_diameter, screws_per_wall=screws_per_wall,
-                                     depth=D)
+                                     depth=D, plies=plies)
     centres = np.concatenate([h.center for h in holes]) - np.asarray(at)
     return centres, dropped
 
@@ -101,14 +132,19 @@ def _frame(k=0):
     return uk, e_hat, s_hat, n_f
 
 
-def _screw_lines(d, square=False):
+def _screw_lines(d, square=False, ply_thickness=None):
     """Half-planes n . x >= b of the face frame (X, Y) where an aperture of diameter d fits, for a
     screw along -n_f (the face normal) or, ``square``, square to the wall of u_k (along -w, w = z x
     u_k towards the face's side): its circle on the outer face inside the outer triangle (m d from
     the lateral edges, 2.5 d from the base); where it leaves the plate (c + t / cos * axis) inside
     the inner triangle by m d; its hit on the wall's plane (hit = c + s axis, s = -(w . c) / (w .
     axis)) ahead of it (s >= 0), d/2 from the axis (u_k . hit) and above the wall's bottom z = -D.
-    Every condition is affine in (X, Y): its half-plane from three evaluations."""
+    Every condition is affine in (X, Y): its half-plane from three evaluations. With
+    ``ply_thickness`` t_w the screw meets the hand's ply (:func:`_hand_plies`) instead of the wall
+    plane's outline: its hits on the outer face (w . x = 0) and on the inner face (w . x = t_w) each
+    d/2 inside their outlines, 0 <= -z . hit - d/2 (below the panel's underside), above the
+    bottom, and from the axis: u_k . hit >= d/2 on the outer face, t_w / sqrt(3) + d/2 on the
+    mitred inner face."""
     uk, e_hat, s_hat, n_f = _frame()
     z = np.array([0, 0, 1.0])
     w = np.cross(z, uk)
@@ -134,6 +170,15 @@ def _screw_lines(d, square=False):
         in2 = np.array([ex @ e_hat, ex @ s_hat])
         s = -(w @ c) / (w @ axis)
         hit = c + s * axis
+        if ply_thickness is not None:
+            hit_in = c + (ply_thickness - w @ c) / (w @ axis) * axis
+            return np.array([
+                inside(out2, "O", "P-", "P+", FOLD), inside(out2, "O", "P+", "P-", FOLD),
+                inside(out2, "P-", "P+", "O", 2.5 * d), inside(in2, "Q0", "Q-", "Q+", FOLD),
+                inside(in2, "Q0", "Q+", "Q-", FOLD), inside(in2, "Q-", "Q+", "Q0", FOLD), s,
+                uk @ hit - d / 2, z @ hit - (d / 2 - D), -z @ hit - d / 2, L - d / 2 - uk @ hit,
+                uk @ hit_in - ply_thickness / np.sqrt(3) - d / 2, z @ hit_in - (d / 2 - D), -z @ hit_in - d / 2,
+                L - d / 2 - uk @ hit_in])
         return np.array([inside(out2, "O", "P-", "P+", FOLD), inside(out2, "O", "P+", "P-", FOLD),
                          inside(out2, "P-", "P+", "O", 2.5 * d), inside(in2, "Q0", "Q-", "Q+", FOLD),
                          inside(in2, "Q0", "Q+", "Q-", FOLD), inside(in2, "Q-", "Q+", "Q0", FOLD),
@@ -148,10 +193,10 @@ def _screw_lines(d, square=False):
     return out
 
 
-def _place_by_hand(x0, d):
+def _place_by_hand(x0, d, ply_thickness=None):
     """The hand's nearest fitting place: with the screw along the face normal, else square to the wall."""
-    x = _nearest_by_hand(x0, _screw_lines(d))
-    return x if x is not None else _nearest_by_hand(x0, _screw_lines(d, square=True))
+    x = _nearest_by_hand(x0, _screw_lines(d, ply_thickness=ply_thickness))
+    return x if x is not None else _nearest_by_hand(x0, _screw_lines(d, square=True, ply_thickness=ply_thickness))
 
 
 def _nearest_by_hand(x0, lines):
@@ -279,3 +324,27 @@ def test_placement_does_not_depend_on_where_the_joint_stands(d, at):
     assert dropped_here == dropped_there and here.shape == there.shape
     np.testing.assert_allclose(here, there, atol=1e-9)
 
+
+
+@pytest.mark.parametrize("t_w", [0.012, 0.04, 0.15])
+def test_screws_pass_through_their_mitred_plies(t_w):
+    """With the plies as built, each screw goes to the hand's nearest place where it passes through
+    its own box's ply: both its hits (outer and inner face) a radius inside that face's outline, the
+    inner face's end mitred t_w / sqrt(3) from the axis (1e-7 m). In this regular joint a screw
+    along the face normal runs parallel to the mitre plane (n_f lies in the plane of the bisector
+    and z; u_k . n_f / w . n_f = cos 60 / sin 60 = 1 / sqrt(3)), so the inner hit is exactly as far
+    inside the mitred end as the outer one is inside the axis; what a thick ply changes is the
+    inner hit's height: through 150 mm of ply it would leave the ply's bottom, and the apertures
+    move (the condition binds; at 12 and 40 mm they stay at the wall-plane rule's places)."""
+    d = 0.004
+    centres, dropped = _joint(d, screws_per_wall=2, ply_thickness=t_w)
+    got = _face_coordinates(centres)
+    got[:, 0] = np.abs(got[:, 0])
+    fractions = sorted(J.screw_positions(2)[0] + J.screw_positions(2)[1])
+    expected = [_place_by_hand(_design(f, d), d, ply_thickness=t_w) for f in fractions]
+    assert dropped == 0 and len(got) == 12
+    for x in expected:
+        assert np.sum(np.all(np.abs(got - [abs(x[0]), x[1]]) < 1e-7, axis=1)) == 3, (got, x)
+    plain = [_place_by_hand(_design(f, d), d) for f in fractions]
+    moved = [np.linalg.norm(x - y) > 1e-4 for x, y in zip(expected, plain)]
+    assert any(moved) == (t_w > 0.1)

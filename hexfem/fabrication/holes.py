@@ -224,25 +224,29 @@ def pilot_holes(walls: dict, screws: list[tuple], *, screw_diameter: float) -> t
     return pilots, int(e_all.size - ok.sum())
 
 
-def drop_clashing(new: Holes, fixed: Holes) -> tuple[Holes, int]:
+def drop_clashing(new: Holes, fixed: Holes, new_layer: np.ndarray | None = None) -> tuple[Holes, int]:
     """Drop holes of ``new`` too close to other holes on the same part.
 
     A hole of ``new`` goes when it lies closer than one diameter (edge to edge) to an
-    earlier hole of ``new`` or to any hole of ``fixed``. Returns the kept holes and the
-    number dropped.
+    earlier hole of ``new`` or to any hole of ``fixed``. With ``new_layer`` ((H,) ints: the ply of
+    each new hole on a wall plane), two new holes clash only in the same layer (screws into the
+    two plies of an edge never meet), the fixed ones (bolts through every ply) with every layer.
+    Returns the kept holes and the number dropped.
     """
     if new.count == 0:
         return new, 0
     allh = Holes.concat([fixed, new])
     n_fixed = fixed.count
+    layer = np.concatenate([np.full(n_fixed, -1), np.zeros(new.count, np.int64) if new_layer is None
+                            else np.asarray(new_layer, np.int64)])
     order = np.lexsort((np.arange(allh.count), allh.part))
-    part, c, d = allh.part[order], allh.center[order], allh.diameter[order]
+    part, c, d, layer = allh.part[order], allh.center[order], allh.diameter[order], layer[order]
     is_new = order >= n_fixed
     drop = np.zeros(allh.count, bool)
     max_per = int(np.bincount(part).max())
     for o in range(1, max_per):
         a, b = np.arange(allh.count - o), np.arange(o, allh.count)
-        same = part[a] == part[b]
+        same = (part[a] == part[b]) & ((layer[a] == layer[b]) | ~is_new[a] | ~is_new[b])
         gap = np.linalg.norm(c[a] - c[b], axis=1) - 0.5 * (d[a] + d[b])
         clash = same & (gap < np.minimum(d[a], d[b])) & ~drop[a]
         # drop the later new hole of each clashing pair (a fixed hole is never dropped)

@@ -22,7 +22,7 @@ from ..net.geometry import plane_fit, triangle_margin, unit
 from .holes import Holes, pilot_holes
 from ..net.polymesh import PolyMesh
 
-__all__ = ["Joints", "build_joints", "screw_positions", "vertex_edges", "MAX_SCREWS_PER_WALL"]
+__all__ = ["Joints", "build_joints", "ply_of_screws", "screw_positions", "vertex_edges", "MAX_SCREWS_PER_WALL"]
 
 #: Joint apertures sit at these fractions of the lateral edge from the apex, inset
 #: ``screw_edge_distance`` into the face: the aperture next to the face's first lateral edge
@@ -373,6 +373,45 @@ def _reach_wall(apex, pe, a, nl, n_axis, depth, r):
     return unit_g, np.where(ok, offs, 1.0)
 
 
+def _reach_ply(apex, a, nl, outer, inner, w, r):
+    """Half-planes (normals (..., 10, 3), offsets (..., 10)) of the outer face's plane where a screw
+    along ``a`` from the point passes through a wall ply as built: it meets the ply's outer face
+    (corners ``outer`` (..., 4, 3), on the wall plane) and its inner face (``inner``, the outer one
+    moved by t_w along ``w``, the unit normal into the ply) ahead of it, each hit a radius ``r``
+    inside that face's outline (mitred or butt-jointed ends, bevelled top: the ply's own corners).
+
+    A plane (point o, normal n) is met at ``hit(c) = c + s(c) a`` with s(c) = n . (o - c) / (n . a),
+    affine in c, so s >= 0 and ``m . (hit - q) >= r`` for each outline edge (point q, inward unit
+    normal m in the face) are half-planes in c; taken in the face's plane (normal ``nl``) and scaled
+    to unit length. A ply parallel to the screw is never met (an empty half-plane)."""
+    wa = np.einsum("...j,...j->...", w, a)
+    g_all, b_all = [], []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for quad in (outer, inner):
+            o = quad[..., 0, :]
+            wo = np.einsum("...j,...j->...", w, o)
+            if quad is outer:  # the screw runs towards the wall plane: s >= 0
+                g_all.append(-w / wa[..., None])
+                b_all.append(-wo / wa)
+            centre = quad.mean(axis=-2)
+            for k in range(4):
+                q0, q1 = quad[..., k, :], quad[..., (k + 1) % 4, :]
+                m = _in_plane_normal(q0, q1, centre)
+                ma = np.einsum("...j,...j->...", m, a)
+                g_all.append(m - w * (ma / wa)[..., None])
+                b_all.append(np.einsum("...j,...j->...", m, q0) + r - ma * wo / wa)
+    gs, bs = np.stack(g_all, axis=-2), np.stack(b_all, axis=-1)
+    rel = bs - np.einsum("...mj,...j->...m", gs, apex)  # g . (c - apex) >= rel: c - apex lies in the face
+    gs = gs - np.einsum("...mj,...j->...m", gs, nl)[..., None] * nl[..., None, :]
+    norm = np.linalg.norm(gs, axis=-1)
+    ok = np.isfinite(norm) & np.isfinite(rel) & (norm > 1e-12)
+    unit_g = np.where(ok[..., None], gs / np.where(ok, norm, 1.0)[..., None], 0.0)
+    offs = np.einsum("...mj,...j->...m", unit_g, apex) + np.where(ok, rel, 0.0) / np.where(ok, norm, 1.0)
+    # a condition without a gradient holds everywhere or nowhere: 0 . x >= -1 or >= 1
+    flat = np.where(np.isfinite(rel) & (rel <= 0), -1.0, 1.0)
+    return unit_g, np.where(ok, offs, flat)
+
+
 def _lines(lines):
     """Half-planes n . x >= b from (a, b, inside, margin) lines: a radius ``margin`` inside a -> b."""
     normals = np.stack([_in_plane_normal(a, b, c) for a, b, c, _ in lines], axis=-2)
@@ -381,17 +420,22 @@ def _lines(lines):
     return normals, offsets
 
 
-def _place(design, a, outer, inner, *, apex, pe, nl, n_axis, thickness, depth, r, extra=None):
+def _place(design, a, outer, inner, *, apex, pe, nl, n_axis, thickness, depth, r, extra=None, ply=None):
     """The nearest place to ``design`` where an aperture along ``a`` fits (its centre on the outer
     face), its smallest slack (>= 0: it fits) and the hole's length through the face; ``extra``:
-    more half-planes (normals (..., m, 3), offsets (..., m))."""
+    more half-planes (normals (..., m, 3), offsets (..., m)); ``ply``: (outer corners, inner
+    corners, normal into the ply) of the ply the screw goes into (:func:`_reach_ply`), else the
+    wall plane's outline (:func:`_reach_wall`)."""
     cos = np.einsum("...j,...j->...", a, -nl)  # the screw must enter the cup through the face
     through = thickness / np.where(cos > 1e-6, cos, 1.0)
     exit_shift = -through[..., None] * a  # the inner triangle moved back onto the outer face's plane
     n_out, b_out = _lines(outer)
     n_in, b_in = _lines([(p + exit_shift, q + exit_shift, i + exit_shift, m) for p, q, i, m in inner])
     # the pilot hole keeps its radius from the wall's outline, checked again in the wall (hence the 1e-6)
-    n_w, b_w = _reach_wall(apex, pe, a, nl, n_axis, depth, r * (1 + 1e-6))
+    if ply is None:
+        n_w, b_w = _reach_wall(apex, pe, a, nl, n_axis, depth, r * (1 + 1e-6))
+    else:
+        n_w, b_w = _reach_ply(apex, a, nl, *ply, r * (1 + 1e-6))
     normals, offsets = [n_out, n_in, n_w], [b_out, b_in, b_w]
     if extra is not None:
         normals.append(extra[0])
@@ -400,8 +444,26 @@ def _place(design, a, outer, inner, *, apex, pe, nl, n_axis, thickness, depth, r
     return c, np.where(cos > 1e-6, slack, -np.inf), through
 
 
+def ply_of_screws(plies: dict, edges: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The ply of each edge in ``edges`` (any shape, -1: none) that a screw from ``points`` (same
+    shape + (3,)) meets: the ply of the box on the points' side of the wall plane (an interior
+    edge has one on each side), the edge's only ply on the boundary (a screw from outside the
+    structure goes into the boundary box's ply). -1 where the edge is -1."""
+    edge, normal, outer = plies["edge"], plies["normal"], plies["outer"]
+    n_edges = int(max(edge.max(initial=-1), edges.max(initial=-1))) + 1
+    first = np.full(n_edges, -1)
+    first[edge[::-1]] = np.arange(edge.size)[::-1]
+    second = np.full(n_edges, -1)
+    second[edge] = np.arange(edge.size)
+    e = np.where(edges >= 0, edges, 0)
+    a, b = first[e], second[e]
+    side = np.einsum("...j,...j->...", normal[a], points - outer[a, 0])  # > 0: on ply a's side
+    out = np.where((a != b) & (side < 0), b, a)
+    return np.where(edges >= 0, out, -1)
+
+
 def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, screw_edge_distance,
-               screws_per_wall=1, depth):
+               screws_per_wall=1, depth, plies=None):
     """Screw apertures on each lateral face next to each real wall it meets (``screws_per_wall``
     next to each, at :func:`screw_positions`).
 
@@ -422,6 +484,12 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
       checked again by its pilot hole);
     * a diameter of material from the face's apertures placed before it (centres two diameters
       apart: it is placed beyond the half-plane two diameters from each, on its side).
+
+    With ``plies`` (:func:`hexfem.fabrication.plies.build_plies`'s arrays) the screw must pass
+    through the ply it fastens (:func:`ply_of_screws`) as built, instead of the wall plane's
+    outline: its hits on the ply's outer and inner faces a radius inside their outlines
+    (:func:`_reach_ply`; mitred and butt-jointed ends, the bevelled top), so that its pilot hole
+    fits the ply by construction.
 
     Where no place on the face lets a screw along the face normal reach its wall (a face nearly
     square to its wall: a panel corner of a few degrees), the screw is set square to the wall
@@ -457,6 +525,10 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
             outer = [(apex_b, pe, other, fold), (apex_b, other, pe, fold), (pe, other, apex_b, screw_edge_distance)]
             inner = [(q_apex_b, qe, qo, fold), (q_apex_b, qo, qe, fold), (qe, qo, q_apex_b, fold)]
             geo = dict(apex=apex_b, pe=pe, nl=nl, n_axis=n_b, thickness=thickness, depth=depth, r=r)
+            if plies is not None:
+                pid = ply_of_screws(plies, es, design)
+                pk = np.where(pid >= 0, pid, 0)
+                geo["ply"] = (plies["outer"][pk], plies["inner"][pk], plies["normal"][pk])
             tol = -1e-9 * screw_diameter
             wn = unit(np.cross(pe - apex_b, n_b))
             square = -np.sign(np.einsum("gkj,gkj->gk", wn, design - apex_b))[..., None] * wn
@@ -510,7 +582,8 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
 
 
 def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportion, depth, thickness,
-                 screw_diameter, screw_edge_distance, screws_per_wall=1) -> tuple[Joints, Holes, int, int]:
+                 screw_diameter, screw_edge_distance, screws_per_wall=1,
+                 plies: dict | None = None) -> tuple[Joints, Holes, int, int]:
     """The joints at every vertex with two or more edges and the walls' pilot holes.
 
     Parameters
@@ -525,6 +598,10 @@ def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportio
     screws_per_wall : int
         Apertures of each lateral face next to each real wall it meets (1 to
         ``MAX_SCREWS_PER_WALL``).
+    plies : dict, optional
+        The wall plies as built (:func:`hexfem.fabrication.plies.build_plies`): each screw is
+        placed to pass through its own ply (:func:`_apertures`); without them, through the wall
+        plane's outline.
 
     Returns
     -------
@@ -540,7 +617,7 @@ def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportio
     holes, screws, dropped = _apertures(face_data, edge_of_side, verts, thickness=thickness,
                                         screw_diameter=screw_diameter,
                                         screw_edge_distance=screw_edge_distance, screws_per_wall=screws_per_wall,
-                                        depth=depth)
+                                        depth=depth, plies=plies)
     jholes = Holes.concat(holes)
     hole_vol = np.bincount(jholes.part, weights=jholes.removed_volume, minlength=len(verts))
     joints = Joints(

@@ -245,12 +245,23 @@ def build_plies(mesh: PolyMesh, walls: dict, face_normals: np.ndarray, *, thickn
 
     none = np.zeros((len(e), 2), bool)
     corners, inner, butt_i, butt_j, bad = solve(none, none)
+    # at a butt corner of a boundary wall and an interior one the boundary ply runs through to the
+    # axis (the arriving ply ends t_w / sin(angle) short of it, at the feet's 10 deg corners 69 mm of
+    # a 78 mm joint face): outside the structure only the joint's outer face reaches it, and its
+    # screws need the ply where the joint is
+    boundary = mesh.edge_face_count[e] == 1
+    arriving = np.stack([butt_i & ~(forward ^ none[:, 0]), butt_j & ~(~forward ^ none[:, 1])], axis=1)
+    first = corners_of(np.ones(len(e), bool) & boundary, arriving[:, 0], arriving[:, 1])
+    running = corners_of(~boundary, ~arriving[:, 0] & butt_i, ~arriving[:, 1] & butt_j)
+    swap = first & running
+    if swap.any():
+        corners, inner, butt_i, butt_j, bad = solve(swap, none)
     # a butt joint that eats a ply (a sliver corner whose axis leans far along the wall): the
     # other ply of the corner runs through instead; where that fails too, both end square
     # (overlapping each other near the axis)
-    swap = corners_of(bad, butt_i, butt_j)
     square = none
-    if swap.any():
+    if bad.any():
+        swap = swap ^ corners_of(bad, butt_i, butt_j)
         corners, inner, butt_i, butt_j, bad = solve(swap, none)
     if bad.any():  # any end of a still folding ply: square (its corners' other plies too)
         square = corners_of(bad, True, True)

@@ -48,7 +48,7 @@ from ..defaults import (EDEV_LIMIT_M, EDGE_DISTANCE_M, HOLE_DIAMETER_M, HOLES_PE
 from ..errors import GeometryWarning, InputError
 from ..net.geometry import check_closed_surface
 from .holes import Holes, drop_clashing, wall_bolt_holes
-from .joints import Joints, build_joints, screw_positions
+from .joints import Joints, build_joints, ply_of_screws, screw_positions
 from ..materials import Material, as_material
 from .axes import AXES, NodeAxes, node_axes
 from .normals import AVERAGING, averaged_normals, deviation_error
@@ -446,15 +446,18 @@ def fabricate(
     bolts = wall_bolt_holes(walls, hole_diameter=hole_diameter, edge_distance=edge_distance, holes_per_edge=holes_per_edge)
     timings["walls_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
+    plies = build_plies(mesh, walls, nf, thickness=wall_thickness)
     joints, pilots, drop_joint, drop_pilot = build_joints(
         mesh, node.directions, walls, proportion=joint_proportion, depth=joint_depth, thickness=joint_thickness,
         screw_diameter=screw_diameter, screw_edge_distance=screw_edge_distance, screws_per_wall=screws_per_wall,
+        plies=plies,
     )
     timings["joints_s"] = time.perf_counter() - t0
-    pilots, clash = drop_clashing(pilots, bolts)
+    # a pilot belongs to the ply its screw comes from: pilots of the two plies of an edge never clash
+    pilot_ply = ply_of_screws(plies, pilots.part, pilots.center - wall_thickness * pilots.axis)
+    pilots, clash = drop_clashing(pilots, bolts, pilot_ply)
     drop_pilot += clash
     wall_holes = Holes.concat([bolts, pilots])
-    plies = build_plies(mesh, walls, nf, thickness=wall_thickness)
     if plies["square"].any():
         k = int(np.flatnonzero(plies["square"].any(axis=1))[0])
         warnings.warn(

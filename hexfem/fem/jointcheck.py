@@ -112,8 +112,11 @@ def _geometry(fab, boxes):
                         "top_z": float((top - c) @ z_hat), "bottom_z": float((bottom - c) @ z_hat)}
     joints = fab.parts.joints
     jh = joints.holes
-    pil = wh.kind == "pilot"
-    pilot_part, pilot_centre = np.asarray(wh.part[pil]), np.asarray(wh.center[pil], float)
+    plies = fab.parts.plies
+    ph = plies.holes
+    pil = ph.kind == "pilot"
+    pilot_ply, pilot_centre = np.asarray(ph.part[pil]), np.asarray(ph.center[pil], float)
+    ply_edge, ply_box = np.asarray(plies.edge), np.asarray(plies.face)
     screws = {}
     unjoined = 0
     for jj, v in enumerate(np.asarray(joints.vertex)):
@@ -121,42 +124,42 @@ def _geometry(fab, boxes):
         if sel.size == 0:
             continue
         pts = np.asarray(jh.center[sel], float)
+        axes = np.asarray(jh.axis[sel], float)
         _, face_of = joints.lateral_faces(jj, pts)
         k = int(joints.sides[jj])
         jp = joints.points[joints.point_offsets[jj]: joints.point_offsets[jj + 1]]
-        joined = np.zeros(len(pts), bool)
-        for s in np.unique(face_of):
-            e1, e2 = joints.edge_of_side[jj, s], joints.edge_of_side[jj, (s + 1) % k]
-            real = [e for e in (e1, e2) if e >= 0]
-            # a screw joins a wall only where that wall (of its face) has its pilot hole on the screw's axis
-            on = face_of == s
-            joined[on] = _reaches_pilot(pts[on], np.asarray(jh.axis[sel][on], float),
-                                        0.5 * np.asarray(jh.diameter[sel][on], float), real, pilot_part, pilot_centre)
-            cand = set(ef[real[0]]) - {-1}
-            for e in real[1:]:
-                cand &= set(ef[e]) - {-1}
+        real = [int(e) for e in joints.edge_of_side[jj, :k] if e >= 0]
+        # a screw joins the box whose ply (of one of the joint's walls) has its pilot hole on the screw's axis
+        ply = _pilot_ply(pts, axes, 0.5 * np.asarray(jh.diameter[sel], float),
+                         np.flatnonzero(np.isin(ply_edge, real)), pilot_ply, pilot_centre)
+        unjoined += int((ply < 0).sum())
+        for i in np.flatnonzero(ply >= 0):
+            s = int(face_of[i])
             face = np.array([jp[0], jp[1 + s], jp[1 + (s + 1) % k]])
-            for b in cand:
-                screws.setdefault((int(v), int(b)), []).append((pts[on & joined], np.asarray(jh.axis[sel][on & joined]),
-                                                                face))
-        unjoined += int((~joined).sum())
-    # per box at a joint: its joined screws, and the face holding most of them (axis, outer triangle)
-    screws = {k: (np.concatenate([x[0] for x in v]), np.concatenate([x[1] for x in v]).mean(axis=0),
-                  max(v, key=lambda x: len(x[0]))[2])
-              for k, v in screws.items() if sum(len(x[0]) for x in v)}
+            screws.setdefault((int(v), int(ply_box[ply[i]])), []).append((pts[i], axes[i], s, face))
+    # per box at a joint: its joined screws, their mean axis and the face holding most of them (its outer triangle)
+    out = {}
+    for key, v in screws.items():
+        faces = [x[2] for x in v]
+        most = max(set(faces), key=faces.count)
+        out[key] = (np.array([x[0] for x in v]), np.mean([x[1] for x in v], axis=0),
+                    next(x[3] for x in v if x[2] == most))
+    screws = out
     return rows, screws, centres, unjoined
 
 
-def _reaches_pilot(centres, axes, radii, edges, pilot_part, pilot_centre) -> np.ndarray:
-    """Per screw (centre, axis, radius): does a pilot hole of one of ``edges``' walls lie on its axis
-    (closer to it than the screw's radius)?"""
-    on = np.isin(pilot_part, edges)
-    if not on.any():
-        return np.zeros(len(centres), bool)
+def _pilot_ply(centres, axes, radii, plies, pilot_ply, pilot_centre) -> np.ndarray:
+    """Per screw (centre, axis, radius): the ply among ``plies`` whose pilot hole lies on its axis
+    (closer to it than the screw's radius, ahead of it; the nearest such), -1 for none."""
+    on = np.flatnonzero(np.isin(pilot_ply, plies))
+    if on.size == 0:
+        return -np.ones(len(centres), np.int64)
     rel = pilot_centre[on][None, :, :] - centres[:, None, :]  # (S, P, 3)
     along = np.einsum("spj,sj->sp", rel, axes)
     off = np.linalg.norm(rel - along[..., None] * axes[:, None, :], axis=-1)
-    return np.any((off < radii[:, None]) & (along > 0), axis=1)
+    hit = (off < radii[:, None]) & (along > 0)
+    best = np.argmin(np.where(hit, along, np.inf), axis=1)
+    return np.where(hit.any(axis=1), pilot_ply[on][best], -1)
 
 
 def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class: str = "8.8") -> JointCheck:
