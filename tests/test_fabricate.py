@@ -659,3 +659,30 @@ def test_screws_from_outside_join_the_box_of_the_boundary_wall_they_enter(sphere
             near = min((e1, e2), key=lambda e: abs((x - w.corners[e, 0]) @ w.normal[e]))
             assert b == max(ef[near])  # the boundary edge's only face (the other entry is -1)
     assert outside > 0
+
+
+def test_joints_meeting_on_an_edge_are_found(sphere):
+    """On a flat net of squares every node axis is +z, so the two cups of an edge of length L reach
+    lambda L along it from each end and at most touch (lambda <= 1/2): none is reported even at
+    1/2. On a net tangent to a sphere of radius R the axes converge, each base corner d L / (2 R)
+    further along its edge (depth d = 0.1 m; the offset axes are close to radial, not exactly):
+    at lambda = 1/2 the cups of most interior edges overlap, at 0.3 (well below 1/2 - d / (2 R))
+    none do; the overlaps come with one GeometryWarning."""
+    from hexfem.net.polymesh import PolyMesh
+
+    v = np.array([[x, y, 0.0] for y in range(3) for x in range(3)])
+    faces = [[3 * j + i, 3 * j + i + 1, 3 * j + i + 4, 3 * j + i + 3] for j in range(2) for i in range(2)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        warnings.filterwarnings("error", message=".*joints at both ends", category=GeometryWarning)
+        flat = fabricate(PolyMesh.from_faces(v, faces), wall_height=0.1, joint_proportion=0.5, holes_per_edge=0)
+        low = fabricate(sphere[0], wall_height=0.1, joint_proportion=0.3)
+    assert len(flat.parts.joints.clashes) == 0 and len(low.parts.joints.clashes) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GeometryWarning)
+        with pytest.warns(GeometryWarning, match="joints at both ends of .* edges overlap"):
+            high = fabricate(sphere[0], wall_height=0.1, joint_proportion=0.5)
+    c = high.parts.joints.clashes
+    interior = np.flatnonzero(sphere[0].edge_face_count == 2)
+    assert np.isin(interior, c[:, 0].astype(int)).mean() >= 0.75
+    assert np.all(c[:, 3] > 0)

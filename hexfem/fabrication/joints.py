@@ -13,16 +13,19 @@ meets, and that wall carries the matching pilot hole where the screw axis meets 
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import GeometryWarning, InputError
+from ..validation import caller_stacklevel
 from ..net.geometry import plane_fit, triangle_margin, unit
 from .holes import Holes, pilot_holes
 from ..net.polymesh import PolyMesh
 
-__all__ = ["Joints", "build_joints", "ply_of_screws", "screw_positions", "vertex_edges", "MAX_SCREWS_PER_WALL"]
+__all__ = ["Joints", "build_joints", "joint_clashes", "ply_of_screws", "screw_positions", "vertex_edges", "MAX_SCREWS_PER_WALL"]
 
 #: Joint apertures sit at these fractions of the lateral edge from the apex, inset
 #: ``screw_edge_distance`` into the face: the aperture next to the face's first lateral edge
@@ -82,6 +85,10 @@ class Joints:
     solid_volume : (J,)
         Volume of the closed mesh (no apertures) [m³].
     holes : Holes
+    clashes : (C, 4)
+        The pairs of joints at the two ends of an edge whose cups overlap: edge, the two
+        vertices, the radius of the largest ball inside both outer pyramids [m]
+        (:func:`joint_clashes`).
     """
 
     vertex: np.ndarray
@@ -97,6 +104,7 @@ class Joints:
     volume: np.ndarray
     solid_volume: np.ndarray
     holes: Holes
+    clashes: np.ndarray = None  # (C, 4): edge, vertex, vertex, penetration [m] (:func:`joint_clashes`)
 
     @property
     def count(self) -> int:
@@ -119,6 +127,48 @@ class Joints:
         p0, p1 = self.point_offsets[j], self.point_offsets[j + 1]
         t = self.triangles[self.tri_offsets[j] : self.tri_offsets[j + 1]] - p0
         return self.points[p0:p1], t
+
+
+def _pyramid_planes(joints: "Joints", j: int) -> tuple[np.ndarray, np.ndarray]:
+    """Outward unit normals (k + 1, 3) and offsets of the planes bounding joint j's outer pyramid
+    (its lateral faces, then its base): the pyramid is {x : n . x <= b}."""
+    pts = joints.points[joints.point_offsets[j]: joints.point_offsets[j + 1]]
+    k = int(joints.sides[j])
+    apex, base = pts[0], pts[1: k + 1]
+    nl, _ = joints.lateral_faces(j, np.zeros((0, 3)))
+    nb = np.cross(base[1] - base[0], base[2] - base[0])
+    nb /= np.linalg.norm(nb)
+    nb *= np.sign(nb @ (base[0] - apex))
+    normals = np.vstack([nl, nb])
+    return normals, np.concatenate([nl @ apex, [nb @ base[0]]])
+
+
+def joint_clashes(joints: "Joints", mesh: PolyMesh, *, tol: float = 1e-9) -> np.ndarray:
+    """The joints at the two ends of an edge whose cups overlap (C, 4): edge, vertex, vertex, and
+    the radius of the largest ball inside both outer pyramids [m] (a linear programme: max r with
+    n . x + r <= b for every bounding plane of both), for the pairs where it exceeds ``tol``. At a
+    steeply leaning node axis the cup's base corner moves d (a . u) along its edge, so cups can
+    meet even below joint_proportion 0.5."""
+    from scipy.optimize import linprog
+
+    row = -np.ones(mesh.n_vertices, np.int64)
+    row[joints.vertex] = np.arange(joints.count)
+    planes = {}
+    out = []
+    for e, (a, b) in enumerate(np.asarray(mesh.edges)):
+        ja, jb = row[a], row[b]
+        if ja < 0 or jb < 0:
+            continue
+        for j in (ja, jb):
+            if j not in planes:
+                planes[j] = _pyramid_planes(joints, int(j))
+        n = np.vstack([planes[ja][0], planes[jb][0]])
+        rhs = np.concatenate([planes[ja][1], planes[jb][1]])
+        res = linprog([0, 0, 0, -1], A_ub=np.column_stack([n, np.ones(len(n))]), b_ub=rhs,
+                      bounds=[(None, None)] * 3 + [(0, None)], method="highs")
+        if res.status == 0 and -res.fun > tol:
+            out.append((e, a, b, -res.fun))
+    return np.array(out, float).reshape(-1, 4)
 
 
 def vertex_edges(mesh: PolyMesh):
@@ -625,5 +675,13 @@ def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportio
         tri_offsets=tri_offsets, edge_of_side=edge_of_side, thickness=thickness, proportion=proportion,
         depth=depth, volume=solid_volume - hole_vol, solid_volume=solid_volume, holes=jholes,
     )
+    joints = dataclasses.replace(joints, clashes=joint_clashes(joints, mesh))
+    if len(joints.clashes):
+        worst = joints.clashes[int(np.argmax(joints.clashes[:, 3]))]
+        warnings.warn(
+            f"the joints at both ends of {len(joints.clashes)} edges overlap (their cups meet inside the walls; "
+            f"deepest on edge {int(worst[0])}, v{int(worst[1])}-v{int(worst[2])}: a {worst[3] * 1e3:.3g} mm ball fits in "
+            f"both): a smaller joint_proportion={proportion!r} or joint depth, or less steeply leaning node axes",
+            GeometryWarning, stacklevel=caller_stacklevel())
     pilots, dropped_pilots = pilot_holes(walls, screws, screw_diameter=screw_diameter)
     return joints, pilots, dropped, dropped_pilots

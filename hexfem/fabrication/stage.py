@@ -204,6 +204,7 @@ class Fabrication:
                 "panel_holes": p.panels.holes.count,
                 "wall_holes": p.plies.holes.count,
                 "joint_apertures": p.joints.holes.count,
+                "joint_clashes": 0 if p.joints.clashes is None else len(p.joints.clashes),
                 "holes_dropped": dict(self.dropped_holes),
             },
             "bill_of_materials": bom,
