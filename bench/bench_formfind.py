@@ -22,7 +22,10 @@ of the machine's load touches all alike) and their medians kept:
   ``--rk4-max-iter`` steps; its residual reached is recorded);
 * ``compas_dr`` (with ``--compas-python PY``, an interpreter with compas_dr installed, or
   when compas_dr imports here): COMPAS's ``dr_numpy`` on the same springs and loads, to
-  the same residual 1e-7 W, timed inside its own process (bench/compas_dr_run.py).
+  the same residual 1e-7 W, timed (wall and CPU) inside its own process
+  (bench/compas_dr_run.py), stopped at ``--compas-cpu-limit`` CPU s or
+  ``--compas-time-limit`` wall s; ``goal_met_compas_dr`` compares CPU times (see
+  :func:`compas_goal`: a stopped run is a lower bound, flagged).
 
 Rows carry the iterations, factorisations of the whole tangent, local steps, the residual
 reached, the largest distance to Newton's positions (corner nets have several stable
@@ -32,7 +35,8 @@ states, so DR may settle in another one: the distance and the negative modes sho
 every solver, ratios to RK4 of the same n.
 
 Usage: python bench/bench_formfind.py [--repeat 3] [--n 90] [--rk4-max-iter 200000]
-                                      [--skip-dynamic] [--compas-python PY [--compas-time-limit 600]]
+                                      [--skip-dynamic] [--compas-python PY [--compas-time-limit 600]
+                                      [--compas-cpu-limit 200]]
                                       [--scaling [--quick]]
 """
 
@@ -114,13 +118,16 @@ def row(name, res, wall, cpu, fd_wall, fd_cpu, ref, fixed, loads, chol_wall, cho
     }
 
 
-def compas_dr_row(res, start, fixed, loads, python: str | None, time_limit: float) -> dict:
+def compas_dr_row(res, start, fixed, loads, python: str | None, time_limit: float,
+                  cpu_limit: float) -> dict:
     """COMPAS's dr_numpy on the net of ``res`` from the positions ``start`` (the flat net, as
-    every solver here starts) in its own interpreter (bench/compas_dr_run.py):
-    its wall time inside that process, iterations, and the residual and distance measured
-    here; stopped after ``time_limit`` s (then its time is a lower bound and its residual is
-    what it reached). ``{"measured": False, "reason": ...}`` without an interpreter that
-    has compas_dr."""
+    every solver here starts) in its own interpreter (bench/compas_dr_run.py): its wall and
+    CPU time inside that process, iterations, and the residual and distance measured here;
+    stopped after ``time_limit`` wall s or ``cpu_limit`` CPU s (then its time is a lower
+    bound and its residual is what it reached). Its residual history (|R_free| / W against
+    step and CPU s) gives the rate of its last third (decades of residual per CPU second,
+    a least-squares fit), and from it an *extrapolated* CPU time to 1e-10, flagged as such.
+    ``{"measured": False, "reason": ...}`` without an interpreter that has compas_dr."""
     if python is None:
         if importlib.util.find_spec("compas_dr") is None:
             return {"solver": "compas_dr", "measured": False,
@@ -132,19 +139,44 @@ def compas_dr_row(res, start, fixed, loads, python: str | None, time_limit: floa
     with tempfile.TemporaryDirectory() as tmp:
         net, out = Path(tmp) / "net.npz", Path(tmp) / "out.npz"
         np.savez(net, vertices=start, pairs=s.pairs, stiffness=s.stiffness, rest_length=s.rest_length, loads=loads,
-                 fixed=np.flatnonzero(fixed), tol=1e-7 * weight, kmax=10_000_000, time_limit=time_limit)
+                 fixed=np.flatnonzero(fixed), tol=1e-7 * weight, kmax=10_000_000, time_limit=time_limit,
+                 cpu_limit=cpu_limit)
         subprocess.run([python, str(Path(__file__).resolve().parent / "compas_dr_run.py"), str(net), str(out)],
                        check=True)
         got = np.load(out)
-        x, elapsed, its = got["positions"], float(got["time_s"]), int(got["iterations"])
-        stopped = bool(got["stopped"])
+        x, elapsed, cpu, its = got["positions"], float(got["time_s"]), float(got["cpu_s"]), int(got["iterations"])
+        stopped, history = bool(got["stopped"]), got["history"]
     prob = solvers.Problem(s, loads, fixed, weight)
-    return {"solver": "compas_dr", "measured": True, "python": python, "time_s": elapsed,
-            "iterations": its, "tol": 1e-7, "residual_rel": prob.rel(prob.forces(x)),
-            "stopped_at_time_limit": stopped, "time_limit_s": time_limit,
-            "converged": prob.rel(prob.forces(x)) <= 1e-7,
+    rel = prob.rel(prob.forces(x))
+    hist_rel = history[:, 1] / weight
+    tail = history[len(history) * 2 // 3:]
+    rate = None
+    if len(tail) >= 3:  # decades of relative residual per CPU second over the last third
+        rate = -float(np.polyfit(tail[:, 3], np.log10(tail[:, 1] / weight), 1)[0])
+    extrapolated = cpu + (np.log10(rel) + 10.0) / rate if rate and rate > 0 and rel > 1e-10 else None
+    return {"solver": "compas_dr", "measured": True, "python": python, "time_s": elapsed, "cpu_s": cpu,
+            "iterations": its, "tol": 1e-7, "residual_rel": rel,
+            "stopped_at_limit": stopped, "time_limit_s": time_limit, "cpu_limit_s": cpu_limit,
+            "converged": rel <= 1e-7,
             "max_distance_to_newton_m": float(np.abs(x - res.hanging).max()),
-            "negative_modes": negative_modes(s, fixed, x)}
+            "negative_modes": negative_modes(s, fixed, x),
+            "history_steps": history[:, 0].astype(int).tolist(), "history_residual_rel": hist_rel.tolist(),
+            "history_time_s": history[:, 2].tolist(), "history_cpu_s": history[:, 3].tolist(),
+            "last_third_decades_per_cpu_s": rate,
+            "extrapolated_cpu_s_to_1e-10": extrapolated}
+
+
+def compas_goal(compas: dict, newton_cpu: float) -> bool | None:
+    """Whether Newton (to 1e-10) is >= 100x faster in CPU time than compas_dr (to 1e-7), from
+    measured figures only: a converged run decides it; a run stopped at its limit before
+    1e-7 gives a lower bound on the ratio, which proves the goal when >= 100 and decides
+    nothing (None) below; None when compas_dr was not run."""
+    if not compas["measured"]:
+        return None
+    ratio = compas["cpu_s"] / newton_cpu
+    if compas["converged"] or ratio >= 100.0:
+        return ratio >= 100.0
+    return None
 
 
 def plain_newton(find):
@@ -158,7 +190,7 @@ def plain_newton(find):
 
 
 def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool, compas_python: str | None,
-              compas_limit: float) -> dict:
+              compas_limit: float, compas_cpu_limit: float) -> dict:
     """Newton (default, without local relaxation, plain) and the force-density solves,
     interleaved ``repeat`` times so that a change of the machine's load touches all alike;
     DR, RK4 and compas_dr once."""
@@ -220,16 +252,20 @@ def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool, compas_pyth
               f"|x - newton|={r['max_distance_to_newton_m']:.1e} m neg={r['negative_modes']}", flush=True)
     print(f"force density solve {fd_wall * 1e3:.1f} ms (CPU {fd_cpu * 1e3:.1f} ms); by Cholesky "
           f"{chol_wall * 1e3:.1f} ms (CPU {chol_cpu * 1e3:.1f} ms)", flush=True)
-    compas = compas_dr_row(results["newton"], mesh.vertices, fixed, loads, compas_python, compas_limit)
+    compas = compas_dr_row(results["newton"], mesh.vertices, fixed, loads, compas_python, compas_limit,
+                           compas_cpu_limit)
     if compas["measured"]:
         compas["time_ratio_to_newton"] = compas["time_s"] / t_newton
+        compas["cpu_ratio_to_newton"] = compas["cpu_s"] / c_newton
         compas["time_ratio_to_force_density_solve"] = compas["time_s"] / fd_wall
-        print(f"n={n} corners compas_dr     {compas['time_s']:8.3f} s = {compas['time_ratio_to_newton']:.1f} x newton "
-              f"{'(stopped at the time limit) ' if compas['stopped_at_time_limit'] else ''}"
+        print(f"n={n} corners compas_dr     {compas['time_s']:8.3f} s (CPU {compas['cpu_s']:7.3f} s) = "
+              f"{compas['time_ratio_to_newton']:.1f} x newton (CPU {compas['cpu_ratio_to_newton']:.1f} x) "
+              f"{'(stopped at the limit) ' if compas['stopped_at_limit'] else ''}"
               f"it={compas['iterations']} res={compas['residual_rel']:.1e} "
               f"|x - newton|={compas['max_distance_to_newton_m']:.1e} m neg={compas['negative_modes']}", flush=True)
     else:
         print(f"compas_dr: not measured ({compas['reason']})", flush=True)
+    lower_bound = bool(compas.get("stopped_at_limit")) and not compas.get("converged")
     return {
         "n": n, "supports": "corners", "vertices": mesh.n_vertices, "springs": newton.springs.n_springs,
         "repeat": repeat,
@@ -248,8 +284,9 @@ def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool, compas_pyth
         "newton_cpu_speedup_over_newton_plain": by["newton_plain"]["cpu_s"] / c_newton,
         "compas_dr": compas,
         "newton_speedup_over_compas_dr": compas["time_s"] / t_newton if compas["measured"] else None,
-        "goal_met_compas_dr": (compas["time_s"] / t_newton >= 100.0) if compas["measured"] else None,
-        "compas_dr_speedup_is_lower_bound": bool(compas.get("stopped_at_time_limit")) and not compas.get("converged"),
+        "newton_cpu_speedup_over_compas_dr": compas["cpu_s"] / c_newton if compas["measured"] else None,
+        "goal_met_compas_dr": compas_goal(compas, c_newton),
+        "compas_dr_speedup_is_lower_bound": lower_bound,
         "compas_dr_previous_session_s": 24.0,
         "rows": rows,
     }
@@ -322,7 +359,9 @@ def main() -> None:
     parser.add_argument("--compas-python", default=None,
                         help="an interpreter with compas_dr installed, to time COMPAS's DR on the net")
     parser.add_argument("--compas-time-limit", type=float, default=600.0,
-                        help="stop compas_dr after this many seconds (default 600)")
+                        help="stop compas_dr after this many wall seconds (default 600)")
+    parser.add_argument("--compas-cpu-limit", type=float, default=200.0,
+                        help="stop compas_dr after this many CPU seconds of its process (default 200)")
     parser.add_argument("--scaling", action="store_true", help="also the rows against n (slow)")
     parser.add_argument("--quick", action="store_true", help="scaling rows for n = 9, 18, 30 only")
     parser.add_argument("--tol", type=float, default=1e-8, help="dr / rk4 tolerance of the scaling rows")
@@ -333,7 +372,7 @@ def main() -> None:
                        "relaxation, newton without its shortcuts, dr, rk4 and compas_dr, each as a ratio "
                        "to one force-density solve of the same net in the same process",
         "issue_row": issue_row(args.n, args.repeat, args.rk4_max_iter, not args.skip_dynamic,
-                               args.compas_python, args.compas_time_limit),
+                               args.compas_python, args.compas_time_limit, args.compas_cpu_limit),
     }
     if args.scaling:
         data["scaling"] = scaling(args.quick, args.tol)

@@ -441,6 +441,59 @@ def test_target_rise():
     assert fit.stiffness_scale == pytest.approx(lin.max_height_m / 0.75, rel=1e-9)
 
 
+def _exact_potential_change(x, dx, springs, loads, fixed):
+    """E(x + dx) - E(x) of the total potential, summed spring by spring in difference form
+    (no cancellation): K ((l' - L)^2 - (l - L)^2) / 2 = K (l' - l) (l' + l - 2 L) / 2 with
+    l' - l = (2 d . e + e . e) / (l' + l), d = x_i - x_j and e = dx_i - dx_j; minus the
+    loads' work P . dx on the free particles."""
+    i, j = springs.pairs[:, 0], springs.pairs[:, 1]
+    d, e = x[i] - x[j], dx[i] - dx[j]
+    length = np.sqrt((d ** 2).sum(axis=1))
+    moved = np.sqrt(((d + e) ** 2).sum(axis=1))
+    dl = (2 * (d * e).sum(axis=1) + (e * e).sum(axis=1)) / (moved + length)
+    k, rest = springs.stiffness, springs.rest_length
+    return float(np.sum(0.5 * k * dl * (moved + length - 2 * rest)) - np.sum(loads[~fixed] * dx[~fixed]))
+
+
+def test_a_stiff_net_reaches_its_rise_at_the_round_off_floor():
+    """A net 2 km across (a net drawn in millimetres) at rises of 1.0 and 1.5 m: strains of
+    ~1e-5 under stiffnesses of ~1e11 N/m. Both reach the rise and an equilibrium at or below
+    the round-off floor they report, the residual summed spring by spring here. (Before:
+    rise 1.5 m was refused at 5.1e-9 while 1.0 m was accepted: the line search judged steps
+    of 3e-9 m by the potential, whose round-off (3e-4 J here) is a million times the step's
+    true change, so Newton crawled above the floor.) The potential's change along such a
+    step, summed exactly in difference form, lies within the solver's round-off bound of
+    the potential, and the true change is far below it."""
+    from hexfem.formfinding.solvers import Problem
+
+    mesh = hexagon_net(6, side=2000.0).mesh
+    for rise in (1.0, 1.5):
+        with pytest.warns(GeometryWarning, match="spans"):
+            res = form_find(mesh, rise=rise, check_stability=False)
+        eq = res.equilibrium
+        assert res.converged and abs(res.max_height_m / rise - 1) <= 1e-3
+        loads = np.zeros((mesh.n_vertices, 3))
+        loads[:, 2] = -9.81 * res.masses
+        fixed = np.zeros(mesh.n_vertices, bool)
+        fixed[res.supports] = True
+        r = independent_residual(res.hanging, res.springs, loads, fixed)
+        assert np.linalg.norm(r) / res.total_weight_n <= max(eq.tol, eq.residual_floor)
+        assert eq.residual_floor < 1e-6  # a floor, not a loose tolerance
+    prob = Problem(res.springs, loads, fixed, res.total_weight_n)
+    x = res.hanging
+    free = np.repeat(~fixed, 3)
+    h = stiffness_matrix(x, res.springs).toarray()[np.ix_(free, free)]
+    dx = np.zeros_like(x)
+    dx[~fixed] = np.linalg.solve(h, r[~fixed].ravel()).reshape(-1, 3)  # the Newton step
+    noise = prob.potential_noise(x)
+    exact = [_exact_potential_change(x, t * dx, res.springs, loads, fixed) for t in (0.25, 0.5, 1.0)]
+    errors = [abs(prob.potential(x + t * dx) - prob.potential(x) - e) for t, e in zip((0.25, 0.5, 1.0), exact)]
+    assert max(errors) <= noise
+    assert max(np.abs(exact)) < 1e-3 * noise  # the potential cannot judge the step: |R| must
+    # the relative rounding of the potential's sum alone (the old bound) is exceeded
+    assert max(errors) > 1e-13 * (abs(prob.potential(x)) + np.abs(loads * x).sum())
+
+
 def test_inversion_puts_supports_at_zero():
     mesh = hexagon_net(9).mesh
     inv = form_find(mesh)

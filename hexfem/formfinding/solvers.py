@@ -47,6 +47,7 @@ import scipy.sparse.linalg as spla
 from ..linalg import AnalysisCache, factor_solve
 from .springs import (
     SpringSet,
+    _geometry,
     StiffnessAssembler,
     damping_forces,
     gershgorin_bound,
@@ -123,6 +124,28 @@ class Problem:
     def potential(self, x: np.ndarray) -> float:
         """Total potential: spring energy minus the work of the loads on the free particles."""
         return spring_energy(x, self.springs) - float(np.sum(self.loads[self.free] * x[self.free]))
+
+    def potential_noise(self, x: np.ndarray) -> float:
+        """A bound on the round-off of :meth:`potential` at ``x`` in J.
+
+        Each spring's energy K (l - L)^2 / 2 moves by its tension K (l - L) times the
+        rounding of its length l (about eps l, l computed from coordinates known to
+        eps |x|), and the work of the loads by eps |P . x|: the sum, with the terms' own
+        relative rounding ``POTENTIAL_ROUNDING`` (|E| + |P . x|) beside it. On a stiff
+        net of tiny strains the first term dominates: on a 2 km net at a rise of 1.5 m
+        (strains ~1e-5, K ~ 1e11 N/m) it is ~3e-4 J against a Newton step's true change
+        of 1.6e-10 J, so the potential cannot judge such a step and |R| must.
+        """
+        s = self.springs
+        _, length = _geometry(x, s)
+        tension = np.abs(s.stiffness * (length - s.rest_length))
+        mag = np.abs(x).max(axis=1)
+        reach = np.maximum(length, np.maximum(mag[s.pairs[:, 0]], mag[s.pairs[:, 1]]))
+        work = float(np.abs(self.loads * x).sum())
+        energy = spring_energy(x, s)
+        eps = np.finfo(float).eps
+        return float(eps * np.sum(tension * reach) + eps * work
+                     + POTENTIAL_ROUNDING * (abs(energy) + work))
 
     def held_except(self, region: np.ndarray) -> "Problem":
         """The same problem with every particle outside ``region`` (V,) held where it is."""
@@ -235,11 +258,17 @@ def settle_vertically(prob: Problem, x: np.ndarray, stats: dict,
     return xv if prob.potential(xv) <= prob.potential(x) else x
 
 
+#: The relative rounding allowed to the potential's own sum (terms of both signs added).
+POTENTIAL_ROUNDING = 1e-13
+
+
 def line_search(prob: Problem, x, pot, r, direction, max_halvings: int):
-    """Backtracking on the potential (or on |R| once its change is below round-off)."""
+    """Backtracking on the potential (or on |R| once its change is below the potential's
+    round-off, :meth:`Problem.potential_noise`, computed only when the potential alone does
+    not accept the step)."""
     dofs = prob.dofs
     slope = float(r @ direction)
-    noise = 1e-13 * (abs(pot) + spring_energy(x, prob.springs) + float(np.abs(prob.loads * x).sum()))
+    noise = None
     rnorm = float(np.linalg.norm(r))
     alpha = 1.0
     for _ in range(max_halvings + 1):
@@ -250,6 +279,8 @@ def line_search(prob: Problem, x, pot, r, direction, max_halvings: int):
         if np.isfinite(pt) and np.all(np.isfinite(rt)):
             if pt - pot <= -1e-4 * alpha * slope:
                 return alpha, xt, pt, rt
+            if noise is None:
+                noise = prob.potential_noise(x)
             if pt - pot <= noise and np.linalg.norm(rt) < rnorm:
                 return alpha, xt, pt, rt
         alpha *= 0.5
