@@ -22,10 +22,13 @@ of the machine's load touches all alike) and their medians kept:
   ``--rk4-max-iter`` steps; its residual reached is recorded);
 * ``compas_dr`` (with ``--compas-python PY``, an interpreter with compas_dr installed, or
   when compas_dr imports here): COMPAS's ``dr_numpy`` on the same springs and loads, to
-  the same residual 1e-7 W, timed (wall and CPU) inside its own process
+  ``--compas-tol`` (default 1e-7 W; 1e-10 is Newton's), timed (wall and CPU) inside its own process
   (bench/compas_dr_run.py), stopped at ``--compas-cpu-limit`` CPU s or
   ``--compas-time-limit`` wall s; ``goal_met_compas_dr`` compares CPU times (see
   :func:`compas_goal`: a stopped run is a lower bound, flagged).
+
+``newton_phases``: one more default Newton run with PARDISO's CPU time summed by phase and
+system size, in force-density solves (the floor of k factorisations), and the rest.
 
 Rows carry the iterations, factorisations of the whole tangent, local steps, the residual
 reached, the largest distance to Newton's positions (corner nets have several stable
@@ -36,7 +39,7 @@ every solver, ratios to RK4 of the same n.
 
 Usage: python bench/bench_formfind.py [--repeat 3] [--n 90] [--rk4-max-iter 200000]
                                       [--skip-dynamic] [--compas-python PY [--compas-time-limit 600]
-                                      [--compas-cpu-limit 200]]
+                                      [--compas-cpu-limit 200] [--compas-tol 1e-7]]
                                       [--scaling [--quick]]
 """
 
@@ -45,6 +48,7 @@ from __future__ import annotations
 import argparse
 import functools
 import importlib.util
+import os
 import subprocess
 import sys
 import tempfile
@@ -119,12 +123,12 @@ def row(name, res, wall, cpu, fd_wall, fd_cpu, ref, fixed, loads, chol_wall, cho
 
 
 def compas_dr_row(res, start, fixed, loads, python: str | None, time_limit: float,
-                  cpu_limit: float) -> dict:
+                  cpu_limit: float, tol: float) -> dict:
     """COMPAS's dr_numpy on the net of ``res`` from the positions ``start`` (the flat net, as
     every solver here starts) in its own interpreter (bench/compas_dr_run.py): its wall and
     CPU time inside that process, iterations, and the residual and distance measured here;
-    stopped after ``time_limit`` wall s or ``cpu_limit`` CPU s (then its time is a lower
-    bound and its residual is what it reached). Its residual history (|R_free| / W against
+    run to the relative residual ``tol`` or stopped after ``time_limit`` wall s or
+    ``cpu_limit`` CPU s (then its time is a lower bound and its residual is what it reached). Its residual history (|R_free| / W against
     step and CPU s) gives the rate of its last third (decades of residual per CPU second,
     a least-squares fit), and from it an *extrapolated* CPU time to 1e-10, flagged as such.
     ``{"measured": False, "reason": ...}`` without an interpreter that has compas_dr."""
@@ -139,7 +143,7 @@ def compas_dr_row(res, start, fixed, loads, python: str | None, time_limit: floa
     with tempfile.TemporaryDirectory() as tmp:
         net, out = Path(tmp) / "net.npz", Path(tmp) / "out.npz"
         np.savez(net, vertices=start, pairs=s.pairs, stiffness=s.stiffness, rest_length=s.rest_length, loads=loads,
-                 fixed=np.flatnonzero(fixed), tol=1e-7 * weight, kmax=10_000_000, time_limit=time_limit,
+                 fixed=np.flatnonzero(fixed), tol=tol * weight, kmax=10_000_000, time_limit=time_limit,
                  cpu_limit=cpu_limit)
         subprocess.run([python, str(Path(__file__).resolve().parent / "compas_dr_run.py"), str(net), str(out)],
                        check=True)
@@ -154,10 +158,11 @@ def compas_dr_row(res, start, fixed, loads, python: str | None, time_limit: floa
     if len(tail) >= 3:  # decades of relative residual per CPU second over the last third
         rate = -float(np.polyfit(tail[:, 3], np.log10(tail[:, 1] / weight), 1)[0])
     extrapolated = cpu + (np.log10(rel) + 10.0) / rate if rate and rate > 0 and rel > 1e-10 else None
+    # (to 1e-10, Newton's tolerance, whatever ``tol`` is: an extrapolation, never a measurement)
     return {"solver": "compas_dr", "measured": True, "python": python, "time_s": elapsed, "cpu_s": cpu,
-            "iterations": its, "tol": 1e-7, "residual_rel": rel,
+            "iterations": its, "tol": tol, "residual_rel": rel,
             "stopped_at_limit": stopped, "time_limit_s": time_limit, "cpu_limit_s": cpu_limit,
-            "converged": rel <= 1e-7,
+            "converged": rel <= tol,
             "max_distance_to_newton_m": float(np.abs(x - res.hanging).max()),
             "negative_modes": negative_modes(s, fixed, x),
             "history_steps": history[:, 0].astype(int).tolist(), "history_residual_rel": hist_rel.tolist(),
@@ -167,9 +172,9 @@ def compas_dr_row(res, start, fixed, loads, python: str | None, time_limit: floa
 
 
 def compas_goal(compas: dict, newton_cpu: float) -> bool | None:
-    """Whether Newton (to 1e-10) is >= 100x faster in CPU time than compas_dr (to 1e-7), from
+    """Whether Newton (to 1e-10) is >= 100x faster in CPU time than compas_dr (to its tol), from
     measured figures only: a converged run decides it; a run stopped at its limit before
-    1e-7 gives a lower bound on the ratio, which proves the goal when >= 100 and decides
+    its tol gives a lower bound on the ratio, which proves the goal when >= 100 and decides
     nothing (None) below; None when compas_dr was not run."""
     if not compas["measured"]:
         return None
@@ -177,6 +182,50 @@ def compas_goal(compas: dict, newton_cpu: float) -> bool | None:
     if compas["converged"] or ratio >= 100.0:
         return ratio >= 100.0
     return None
+
+
+PHASES = {11: "analyses", 22: "factorizations", 33: "solves"}
+
+
+def pardiso_phases(find, fd_cpu: float) -> dict:
+    """One default Newton run with every PARDISO call's CPU time summed by phase (analysis,
+    numerical factorisation, solve) and system size, in ms and in force-density solves
+    (``fd_cpu``: its CPU time measured in this run), and the rest of Newton's CPU time (the
+    assembly, force and potential evaluations, set-up). Done by wrapping
+    ``hexfem.linalg._Handle.call`` in this script; the cost per call of each kind gives the
+    floor of a Newton that needs k factorisations (k x the per-call figure)."""
+    from hexfem import linalg
+
+    acc: dict[tuple[int, int], list] = {}
+    original = linalg._Handle.call
+
+    def call(self, phase, a, b):
+        c0 = time.process_time()
+        out = original(self, phase, a, b)
+        entry = acc.setdefault((int(phase), int(a.shape[0])), [0, 0.0])
+        entry[0] += 1
+        entry[1] += time.process_time() - c0
+        return out
+
+    linalg._Handle.call = call
+    try:
+        out, wall, cpu = clock(find)
+    finally:
+        linalg._Handle.call = original
+    rows = [{"phase": PHASES.get(ph, str(ph)), "unknowns": n, "calls": c, "cpu_ms": 1e3 * t,
+             "cpu_ms_per_call": 1e3 * t / c, "force_density_solves": t / fd_cpu,
+             "force_density_solves_per_call": t / c / fd_cpu}
+            for (ph, n), (c, t) in sorted(acc.items())]
+    pardiso = sum(t for _, t in acc.values())
+    for r in rows:
+        print(f"  pardiso {r['phase']:14s} n={r['unknowns']:5d} x{r['calls']:3d} {r['cpu_ms']:7.1f} ms CPU "
+              f"= {r['force_density_solves']:5.2f} force-density solves ({r['force_density_solves_per_call']:.2f} "
+              f"per call)", flush=True)
+    print(f"  pardiso {1e3 * pardiso:.0f} ms + the rest {1e3 * (cpu - pardiso):.0f} ms = {1e3 * cpu:.0f} ms CPU "
+          f"({cpu / fd_cpu:.1f} force-density solves)", flush=True)
+    return {"cpu_s": cpu, "time_s": wall, "pardiso_cpu_s": pardiso, "rest_cpu_s": cpu - pardiso,
+            "pardiso_force_density_solves": pardiso / fd_cpu, "rest_force_density_solves": (cpu - pardiso) / fd_cpu,
+            "solver_stats": dict(out.equilibrium.solver_stats), "calls": rows}
 
 
 def plain_newton(find):
@@ -190,11 +239,12 @@ def plain_newton(find):
 
 
 def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool, compas_python: str | None,
-              compas_limit: float, compas_cpu_limit: float) -> dict:
+              compas_limit: float, compas_cpu_limit: float, compas_tol: float) -> dict:
     """Newton (default, without local relaxation, plain) and the force-density solves,
     interleaved ``repeat`` times so that a change of the machine's load touches all alike;
     DR, RK4 and compas_dr once."""
     mesh = hexagon_net(n).mesh
+    load_start = os.getloadavg()
 
     def find(**kwargs):
         return form_find(mesh, supports="corners", check_stability=False, **kwargs)
@@ -252,8 +302,10 @@ def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool, compas_pyth
               f"|x - newton|={r['max_distance_to_newton_m']:.1e} m neg={r['negative_modes']}", flush=True)
     print(f"force density solve {fd_wall * 1e3:.1f} ms (CPU {fd_cpu * 1e3:.1f} ms); by Cholesky "
           f"{chol_wall * 1e3:.1f} ms (CPU {chol_cpu * 1e3:.1f} ms)", flush=True)
+    print("where the default Newton's CPU time goes (one more run):", flush=True)
+    phases = pardiso_phases(lambda: find(tol=1e-10), fd_cpu)
     compas = compas_dr_row(results["newton"], mesh.vertices, fixed, loads, compas_python, compas_limit,
-                           compas_cpu_limit)
+                           compas_cpu_limit, compas_tol)
     if compas["measured"]:
         compas["time_ratio_to_newton"] = compas["time_s"] / t_newton
         compas["cpu_ratio_to_newton"] = compas["cpu_s"] / c_newton
@@ -267,6 +319,8 @@ def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool, compas_pyth
         print(f"compas_dr: not measured ({compas['reason']})", flush=True)
     lower_bound = bool(compas.get("stopped_at_limit")) and not compas.get("converged")
     return {
+        "load_average_start": list(load_start), "load_average_end": list(os.getloadavg()),
+        "mkl_num_threads": os.environ.get("MKL_NUM_THREADS", "default"),
         "n": n, "supports": "corners", "vertices": mesh.n_vertices, "springs": newton.springs.n_springs,
         "repeat": repeat,
         "force_density_solve_s": fd_wall, "force_density_times_s": times["fd"][0],
@@ -282,6 +336,7 @@ def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool, compas_pyth
         "newton_speedup_over_newton_global": by["newton_global"]["time_s"] / t_newton,
         "newton_speedup_over_newton_plain": by["newton_plain"]["time_s"] / t_newton,
         "newton_cpu_speedup_over_newton_plain": by["newton_plain"]["cpu_s"] / c_newton,
+        "newton_phases": phases,
         "compas_dr": compas,
         "newton_speedup_over_compas_dr": compas["time_s"] / t_newton if compas["measured"] else None,
         "newton_cpu_speedup_over_compas_dr": compas["cpu_s"] / c_newton if compas["measured"] else None,
@@ -362,6 +417,8 @@ def main() -> None:
                         help="stop compas_dr after this many wall seconds (default 600)")
     parser.add_argument("--compas-cpu-limit", type=float, default=200.0,
                         help="stop compas_dr after this many CPU seconds of its process (default 200)")
+    parser.add_argument("--compas-tol", type=float, default=1e-7,
+                        help="relative residual compas_dr runs to (default 1e-7; Newton's is 1e-10)")
     parser.add_argument("--scaling", action="store_true", help="also the rows against n (slow)")
     parser.add_argument("--quick", action="store_true", help="scaling rows for n = 9, 18, 30 only")
     parser.add_argument("--tol", type=float, default=1e-8, help="dr / rk4 tolerance of the scaling rows")
@@ -372,7 +429,7 @@ def main() -> None:
                        "relaxation, newton without its shortcuts, dr, rk4 and compas_dr, each as a ratio "
                        "to one force-density solve of the same net in the same process",
         "issue_row": issue_row(args.n, args.repeat, args.rk4_max_iter, not args.skip_dynamic,
-                               args.compas_python, args.compas_time_limit, args.compas_cpu_limit),
+                               args.compas_python, args.compas_time_limit, args.compas_cpu_limit, args.compas_tol),
     }
     if args.scaling:
         data["scaling"] = scaling(args.quick, args.tol)

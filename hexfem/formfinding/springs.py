@@ -377,6 +377,12 @@ def _blocks(x: np.ndarray, springs: SpringSet, convexify: bool) -> np.ndarray:
     return b
 
 
+#: The six distinct components (a, b), a <= b, of a symmetric 3x3 block, and the distinct
+#: component of each of the nine entries a * 3 + b.
+_PAIRS = np.array([(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)])
+_SYMMETRIC = np.array([0, 1, 2, 1, 3, 4, 2, 4, 5])
+
+
 class StiffnessAssembler:
     """Assemble the tangent stiffness H = -dF/dx of a spring set quickly, many times.
 
@@ -418,12 +424,20 @@ class StiffnessAssembler:
         rows = local[3 * vi[:, None, None] + a[None, :, None]]  # (B, 3, 1)
         cols = local[3 * vj[:, None, None] + a[None, None, :]]  # (B, 1, 3)
         rows, cols = np.broadcast_arrays(rows, cols)
-        keep = np.flatnonzero(((rows >= 0) & (cols >= 0)).ravel())
+        mask = (rows >= 0) & (cols >= 0)
+        keep = np.flatnonzero(mask.ravel())
         order = sp.coo_matrix((np.arange(1, keep.size + 1, dtype=np.float64),
                                (rows.ravel()[keep], cols.ravel()[keep])),
                               shape=(self.size, self.size)).tocsr()
         order.sort_indices()
-        self._gather = keep[order.data.astype(np.int64) - 1]  # CSR slot -> block entry
+        entry = keep[order.data.astype(np.int64) - 1]  # CSR slot -> block entry (block, a, b)
+        # a spring's block is symmetric: only the distinct components (a <= b) that some kept
+        # entry reads are evaluated and summed (one, zz, for the vertical coordinates alone)
+        sym = _SYMMETRIC[entry % 9]
+        self._components = np.flatnonzero(np.bincount(sym, minlength=6))
+        where = np.full(6, -1)
+        where[self._components] = np.arange(self._components.size)
+        self._gather = (entry // 9) * self._components.size + where[sym]
         self._indices = order.indices.astype(np.int32)
         self._indptr = order.indptr.astype(np.int32)
         row_of = np.repeat(np.arange(self.size), np.diff(self._indptr))
@@ -438,8 +452,11 @@ class StiffnessAssembler:
 
     def values(self, x: np.ndarray, *, convexify: bool = False) -> np.ndarray:
         """The CSR values of the tangent at positions ``x`` (V, 3), for :meth:`matrix` and :meth:`upper`."""
-        b = _blocks(np.asarray(x, dtype=np.float64), self.springs, convexify)
-        return (self._sum @ b.reshape(-1, 9)).ravel()[self._gather]
+        u, q, kq = _tangent_terms(np.asarray(x, dtype=np.float64), self.springs, convexify)
+        a, b = _PAIRS[self._components].T
+        c = kq[:, None] * u[:, a] * u[:, b]
+        c[:, a == b] += q[:, None]
+        return (self._sum @ c).ravel()[self._gather]
 
     def matrix(self, values: np.ndarray, shift: float = 0.0) -> sp.csr_matrix:
         """The (D, D) matrix of :meth:`values` plus ``shift`` I."""
