@@ -328,7 +328,10 @@ def issue_row(n: int, repeat: int, rk4_max_iter: int, dynamic: bool, compas_pyth
         "force_density_cholesky_s": chol_wall, "force_density_cholesky_times_s": times["chol"][0],
         "force_density_cholesky_cpu_s": chol_cpu, "force_density_cholesky_cpu_times_s": times["chol"][1],
         "goal_ratio_to_force_density_solve": 20.0,
-        "goal_met_force_density": by["newton"]["time_ratio_to_force_density_solve"] <= 20.0,
+        # met only when both the wall and the CPU ratio are within it: under load the reference's wall
+        # time grows more than Newton's (10x its idle time at load 7-11), so the wall ratio alone flatters
+        "goal_met_force_density": (by["newton"]["time_ratio_to_force_density_solve"] <= 20.0
+                                   and by["newton"]["cpu_ratio_to_force_density_solve"] <= 20.0),
         "newton_speedup_over_dr": by["dr"]["time_s"] / t_newton if "dr" in by else None,
         "newton_cpu_speedup_over_dr": by["dr"]["cpu_s"] / c_newton if "dr" in by else None,
         "goal_speedup_over_dr": 100.0,
