@@ -34,6 +34,7 @@ This module imports no stage: it is the ground below formfinding, planarization 
 from __future__ import annotations
 
 import copy
+import ctypes
 import threading
 import warnings
 from dataclasses import dataclass
@@ -101,6 +102,15 @@ def pardiso_available() -> bool:
     return _library() is not None
 
 
+def _set_local_threads(threads: int) -> int:
+    """MKL's thread count for calls from this thread (0: back to the global setting); the
+    previous local setting. ``MKL_Set_Num_Threads_Local`` (the C entry; the lower-case one is
+    the Fortran interface and takes a pointer)."""
+    f = _library().libmkl.MKL_Set_Num_Threads_Local
+    f.argtypes, f.restype = [ctypes.c_int], ctypes.c_int
+    return int(f(int(threads)))
+
+
 def superlu_ldl(a: sp.spmatrix):
     """SuperLU with diagonal pivots and a symmetric ordering: L D L^T unless it interchanges.
 
@@ -143,11 +153,17 @@ class _Handle:
         s.factorized_A = sp.csr_matrix((0, 0))
         self.pattern = None
 
-    def call(self, phase: int, a: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
+    def call(self, phase: int, a: sp.csr_matrix, b: np.ndarray, threads: int | None = None) -> np.ndarray:
         with _LOCK:
             self.live = True
             self.solver.set_phase(phase)
-            return self.solver._call_pardiso(a, b)
+            if threads is None:
+                return self.solver._call_pardiso(a, b)
+            previous = _set_local_threads(threads)
+            try:
+                return self.solver._call_pardiso(a, b)
+            finally:
+                _set_local_threads(previous)
 
     def same_pattern(self, upper: sp.csr_matrix) -> bool:
         return (self.pattern is not None and np.array_equal(self.pattern[0], upper.indptr)
@@ -227,8 +243,9 @@ class Factorization:
 
     def __init__(self, a: sp.spmatrix, *, definite: bool, method: str, what: str,
                  cache: AnalysisCache | None, upper: sp.csr_matrix | None = None,
-                 refinement: int | None = None):
+                 refinement: int | None = None, threads: int | None = None):
         self.n = int(a.shape[0])
+        self._threads = threads
         self.definite = bool(definite)
         self.method = method
         self.what = what
@@ -263,10 +280,10 @@ class Factorization:
         zero = np.zeros((self.n, 1))
         try:
             if not analysed:
-                handle.call(11, upper, zero)  # ordering and symbolic factorisation
+                handle.call(11, upper, zero, threads)  # ordering and symbolic factorisation
                 handle.pattern = (upper.indptr.copy(), upper.indices.copy())
                 handle.refinement = int(handle.solver.iparm[7])  # iparm(8): MKL's default steps
-            handle.call(22, upper, zero)  # numerical factorisation
+            handle.call(22, upper, zero, threads)  # numerical factorisation
         except PyPardisoError as exc:  # -4: zero pivot (singular, or not positive definite)
             if cache is None or handle.pattern is None:
                 handle.release()
@@ -294,7 +311,7 @@ class Factorization:
             raise RuntimeError(f"this factorisation of the {self.what} is closed (or superseded through its cache)")
         iparm = self._handle.solver.iparm
         iparm[7] = self._handle.refinement if self._refinement is None else self._refinement
-        x = self._handle.call(33, self._upper, np.asfortranarray(b))
+        x = self._handle.call(33, self._upper, np.asfortranarray(b), self._threads)
         return np.asarray(x, dtype=np.float64).reshape(b.shape)
 
     def _detach(self) -> None:  # the cache's handle moves on to the next matrix
@@ -322,7 +339,8 @@ class Factorization:
 
 def factorize(a: sp.spmatrix, *, definite: bool = True, method: str = "auto",
               what: str = "matrix", cache: AnalysisCache | None = None,
-              upper: sp.csr_matrix | None = None, refinement: int | None = None) -> Factorization:
+              upper: sp.csr_matrix | None = None, refinement: int | None = None,
+              threads: int | None = None) -> Factorization:
     """Factorise the sparse symmetric matrix ``a`` (both triangles given).
 
     Parameters
@@ -344,6 +362,12 @@ def factorize(a: sp.spmatrix, *, definite: bool = True, method: str = "auto",
         PARDISO's iterative refinement steps in each solve (its ``iparm(8)``; MKL's default,
         2, when None; 0: only where pivots were perturbed). A Newton step needs none; the
         FEM keeps the default.
+    threads : int, optional
+        MKL threads for this factorisation's PARDISO calls (analysis, factorisation and every
+        solve), set for the calling thread around each call and restored after it; None: MKL's
+        own setting (all cores unless ``MKL_NUM_THREADS`` says otherwise). One thread suits
+        small systems on a loaded machine (planarization's plane system, ~4k unknowns: a solve
+        1.3 -> 0.6 ms, measured idle). SuperLU ignores it.
 
     Raises
     ------
@@ -355,10 +379,13 @@ def factorize(a: sp.spmatrix, *, definite: bool = True, method: str = "auto",
     a = sp.csr_matrix(a)
     if a.shape[0] != a.shape[1]:
         raise ValueError(f"a square matrix is needed, got shape {a.shape}")
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
+                                or threads < 1):
+        raise InputError(f"threads={threads!r} is not allowed; give a positive integer or None")
     if method == "auto":
         method = "pardiso" if a.shape[0] >= PARDISO_MIN_SIZE and pardiso_available() else "splu"
     return Factorization(a, definite=definite, method=method, what=what, cache=cache, upper=upper,
-                         refinement=refinement)
+                         refinement=refinement, threads=None if threads is None else int(threads))
 
 
 def backward_ok(backward_error: float) -> bool:

@@ -175,3 +175,23 @@ def test_solid_solve_of_a_singular_stiffness_is_an_input_error():
     k.eliminate_zeros()
     with pytest.raises(SingularSystemError, match="stiffness matrix is singular.*mechanism"):
         _solve_spd(k, np.ones(30))
+
+
+@needs_pardiso
+def test_one_thread_per_call_solves_the_same_and_restores_mkl():
+    # a 2-D Laplacian (5-point, n^2 unknowns): one thread must solve it as the default does, and
+    # the calling thread's MKL setting is back to its own after every call
+    n = 60
+    t = laplacian(n)
+    a = sp.csr_matrix(sp.kron(sp.identity(n), t) + sp.kron(t, sp.identity(n)))
+    b = np.random.default_rng(3).standard_normal(n * n)
+    before = linalg._set_local_threads(0)  # 0: no local setting; returns the previous one
+    assert before == 0
+    with linalg.factorize(a, method="pardiso", threads=1) as one, linalg.factorize(a, method="pardiso") as all_:
+        x1, x2 = one.solve(b), all_.solve(b)
+        assert linalg._set_local_threads(0) == 0  # restored after the factorisation's calls
+    assert np.abs(a @ x1 - b).max() < 1e-10
+    assert np.abs(x1 - x2).max() < 1e-10 * np.abs(x2).max()
+    for bad in (0, -2, 1.5, True):
+        with pytest.raises(InputError, match=f"threads={bad!r} is not allowed"):
+            linalg.factorize(a, method="pardiso", threads=bad)

@@ -181,9 +181,13 @@ def _factor_spd(A: sp.spmatrix):
 
 _CACHE = threading.local()  # one PARDISO analysis cache per thread (a handle is not re-entrant)
 PARDISO_MIN_SIZE = 2000  # below this SuperLU is faster than pardiso's threads
+# One MKL thread: the systems are small (form-found n = 90: 3918 unknowns, 79k entries), where
+# two threads cost more than they share (measured at load 4: factorisation 17 -> 10 ms, a solve
+# 4.8 -> 0.75 ms); no refinement steps (a Newton step needs none; the residual is checked below).
+PARDISO_THREADS = 1
 
 
-def _factorize(full: sp.csr_matrix, info: dict):
+def _factorize(full: sp.csr_matrix, upper: sp.csr_matrix, info: dict):
     """Factorise ``full`` if it is positive definite: a function solving ``full x = b``, or None.
 
     Large systems use PARDISO's Cholesky through :func:`hexfem.linalg.factorize`, keeping the
@@ -199,7 +203,7 @@ def _factorize(full: sp.csr_matrix, info: dict):
             cache = _CACHE.cache = linalg.AnalysisCache()
         try:
             factor = linalg.factorize(full, definite=True, method="pardiso", what="planarization Hessian",
-                                      cache=cache)
+                                      cache=cache, upper=upper, refinement=0, threads=PARDISO_THREADS)
         except SingularSystemError:  # not positive definite
             return None
     else:
@@ -327,8 +331,8 @@ def planarize(
 
         info = {"factorizations": 0}
 
-        def factorize(full, upper):  # the solver's protocol; linalg takes the full matrix
-            return _factorize(full, info)
+        def factorize(full, upper):  # the solver's protocol
+            return _factorize(full, upper, info)
 
         d, n, e, _, iterations, stationarity, _, solver_info = solve(
             model, q - prob.p, n, e, tol=tol, optimality_tol=optimality_tol,
