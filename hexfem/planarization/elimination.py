@@ -101,7 +101,7 @@ class _System:
         return rq, rp
 
     def kkt(self, gf: np.ndarray, ev, step, kappa: float, *, rtol: float = 1e-2,
-            max_cg: int = 20):
+            max_cg: int = 20, strict: bool = False):
         """The Newton step of the KKT conditions, from the factorised L_A matrix A.
 
         The AL step solves ``A dx = -(g_f + J^T y)``; the KKT step ``W dx + J^T lam+ = -g_f``,
@@ -147,6 +147,8 @@ class _System:
             r = [u - step_len * v for u, v in zip(r, sp_)]
             if max(float(np.abs(x).max(initial=0.0)) for x in r) <= target:
                 break
+            if it == max_cg and strict:
+                return None
             z = [kappa * x for x in r]
             rz_new = dot(r, z)
             pdir = [u + (rz_new / rz) * v for u, v in zip(z, pdir)]
@@ -273,7 +275,26 @@ class VertexElimination:
         dr, dc = block(faces, faces)
         pr, pc = block(self.face[self.first], self.face[self.second])
         self.pattern = _Pattern(3 * model.F, [dr, pr], [dc, pc])
-        self.positions = np.concatenate(self.pattern.pos)
+        # the pairs come as one (3k x 3k) product per vertex, entries in the order (vertex, r,
+        # p, s, q); the pattern lists them as (vertex, r, s, p, q)
+        pos, start, order = self.pattern.pos[1], 0, []
+        for c in self.by_degree:
+            nv, k = c.shape
+            idx = start + np.arange(nv * k * k * 9).reshape(nv, k, k, 3, 3)
+            order.append(idx.transpose(0, 1, 3, 2, 4).reshape(-1))
+            start += idx.size
+        self.positions = np.concatenate([self.pattern.pos[0]] + [pos[o] for o in order])
+        self.degree_vertices = [self.vert[c[:, 0]] for c in self.by_degree]
+        # the coupling Q = H_pq H_qq^-1 (3F x 3N, one 3 x 3 block C_c H_qq^-1 per free corner) in
+        # CSR, its entries coming as (corner in by_degree order, plane unknown, coordinate)
+        cq = np.concatenate([c.reshape(-1) for c in self.by_degree] or [np.zeros(0, np.int64)])
+        rows = np.broadcast_to(3 * self.face[cq][:, None, None] + three[:, None], (cq.size, 3, 3))
+        cols = np.broadcast_to(3 * self.vert[cq][:, None, None] + three, (cq.size, 3, 3))
+        keys = rows.reshape(-1) * (3 * model.N) + cols.reshape(-1)
+        self.q_order = np.argsort(keys, kind="stable")
+        self.q_indices = cols.reshape(-1)[self.q_order].astype(np.int32)
+        self.q_indptr = np.concatenate([[0], np.cumsum(np.bincount(
+            rows.reshape(-1), minlength=3 * model.F))]).astype(np.int32)
         vf = self.vert[self.free_corners]
         self.hqq_index = (9 * vf[:, None] + np.arange(9)).reshape(-1)
         self.w2 = 2 * model.prob.w
@@ -292,38 +313,37 @@ class VertexElimination:
         # C per corner (3 plane unknowns x 3 coordinates), group order
         C = np.concatenate([B.reshape(len(g.faces), 3, g.k, 3).transpose(0, 2, 1, 3)
                             .reshape(-1, 3, 3) for g, (_, B, _, _) in zip(m.groups, blocks)])
-        X = np.matmul(C, Hqq_inv[self.vert])  # C_c H_qq^-1 (zero at fixed vertices)
-        Hpp = np.concatenate([H for H, _, _, _ in blocks])  # faces in group order
-        # C_r H_qq^-1 C_s^T for every pair of corners (r, s) at one vertex
-        pairs = [np.matmul(X[c][:, :, None], C[c].transpose(0, 1, 3, 2)[:, None]).reshape(-1)
-                 for c in self.by_degree]
-        data = np.bincount(self.positions, weights=np.concatenate(
-            [Hpp.reshape(-1)] + [-x for x in pairs]), minlength=pat.nnz)
+        # -C_r H_qq^-1 C_s^T for every pair of corners (r, s) at one vertex: G (-H^-1) G^T with
+        # G the vertex's corner blocks stacked (3k x 3), beside the faces' own blocks H_pp
+        pieces, coupling = [np.concatenate([H for H, _, _, _ in blocks]).reshape(-1)], []
+        for c, v in zip(self.by_degree, self.degree_vertices):
+            nv, k = c.shape
+            G = C[c].reshape(nv, 3 * k, 3)
+            GH = np.matmul(G, -Hqq_inv[v])  # -C_c H_qq^-1 of the vertex's corners
+            coupling.append(GH.reshape(-1))
+            pieces.append(np.matmul(GH, G.transpose(0, 2, 1)).reshape(-1))
+        data = np.bincount(self.positions, weights=np.concatenate(pieces), minlength=pat.nnz)
         solve_p = factor(*pat.matrices(data))
         if solve_p is None:
             return None
-        return _PlaneSystem(m, blocks, self, C, X, Hqq_inv, solve_p)
+        Q = sp.csr_matrix((-np.concatenate(coupling)[self.q_order], self.q_indices, self.q_indptr),
+                          shape=(3 * m.F, 3 * N))
+        return _PlaneSystem(m, blocks, Q, Hqq_inv, solve_p)
 
 
 class _PlaneSystem(_System):
-    def __init__(self, model, blocks, elim, C, X, Hqq_inv, solve_p):
+    def __init__(self, model, blocks, Q, Hqq_inv, solve_p):
         super().__init__(model, blocks)
-        self.elim, self.C, self.X, self.Hqq_inv, self.solve_p = elim, C, X, Hqq_inv, solve_p
+        self.Q, self.Hqq_inv, self.solve_p = Q, Hqq_inv, solve_p
 
     def solve(self, rq: np.ndarray, rp: list):
-        """``A [xq; xp] = [rq; rp]`` with rq (N, 3) (fixed rows ignored), rp per group (f, 3)."""
-        m, el = self.model, self.elim
-        F = m.F
-        rhs = self.planes(rp)
-        xc = np.einsum("cpa,ca->cp", self.X, rq[el.vert])  # C_c H_qq^-1 rq_i
-        rhs -= np.bincount((3 * el.face[:, None] + np.arange(3)).reshape(-1),
-                           weights=xc.reshape(-1), minlength=3 * F).reshape(F, 3)
-        z = self.solve_p(rhs.reshape(-1))
+        """``A [xq; xp] = [rq; rp]`` with rq (N, 3) (fixed rows ignored), rp per group (f, 3):
+        ``S xp = rp - Q rq`` with the plane system S and Q = H_pq H_qq^-1, then ``xq = H_qq^-1
+        rq - Q^T xp``."""
+        m = self.model
+        z = self.solve_p(self.planes(rp).reshape(-1) - self.Q @ rq.reshape(-1))
         if z is None or not np.all(np.isfinite(z)):
             return None, None
-        xpf = z.reshape(F, 3)
-        back = np.einsum("cpa,cp->ca", self.C, xpf[el.face])  # C_c^T xp_j
-        t = rq - np.bincount((3 * el.vert[:, None] + np.arange(3)).reshape(-1),
-                             weights=back.reshape(-1), minlength=3 * m.N).reshape(-1, 3)
-        xq = np.einsum("iab,ib->ia", self.Hqq_inv, t)
+        xq = np.einsum("iab,ib->ia", self.Hqq_inv, rq) - (self.Q.T @ z).reshape(-1, 3)
+        xpf = z.reshape(m.F, 3)
         return xq, [xpf[g.faces] for g in m.groups]

@@ -38,6 +38,8 @@ KAPPA_GROWTH = 10.0  # penalty increase when |c| did not fall by DECREASE
 DECREASE = 0.25
 MAX_INNER = 50  # inner steps before an outer update is forced
 C_FLOOR = 1e-12  # constraint violation (mean edges) treated as round-off
+KKT_MAX_CG = 20
+KKT_STRICT = False
 STALL = 40  # iterations without halving the stationarity (once planar) before giving up
 
 
@@ -179,9 +181,10 @@ class Model:
             f, k = len(g.faces), g.k
             nf, Tf = n[g.faces], T[g.faces]
             gq += self.scatter(g, y[:, :, None] * nf[:, None, :])
-            a = np.concatenate([np.einsum("fki,fai->fka", U, Tf), np.ones((f, k, 1))], axis=2)
-            gp.append(np.einsum("fk,fka->fa", y, a))
-            Hpp = kappa * np.einsum("fka,fkb->fab", a, a)
+            a = np.ones((f, k, 3))
+            a[:, :, :2] = np.matmul(U, Tf.transpose(0, 2, 1))  # (t_1, t_2) . U, and 1 for e
+            gp.append(np.matmul(y[:, None, :], a)[:, 0])
+            Hpp = kappa * np.matmul(a.transpose(0, 2, 1), a)
             if exact:
                 Hpp[:, :2, :2] -= np.einsum("fk,fk->f", y, c)[:, None, None] * np.eye(2)
             if shift:
@@ -363,7 +366,7 @@ def _try_kkt(model: Model, system: _System, d, n, e, ev, basis, kappa, stationar
     """A KKT (SQP) step from the AL factorisation, kept if it halves both the constraint
     violation and the Lagrangian gradient; else None (the caller takes the AL step)."""
     gf = model.objective_gradient(d)
-    out = system.kkt(gf, ev, system.step, kappa)
+    out = system.kkt(gf, ev, system.step, kappa, max_cg=KKT_MAX_CG, strict=KKT_STRICT)
     if out is None:
         return None
     xq, xp, lam_new, cg = out
