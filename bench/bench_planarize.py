@@ -16,7 +16,8 @@ Two more sets of rows (issue 20), each against a reference run in this process:
   shear and bend springs at rest length, hung from its six corner vertices): planarize to
   1e-9 against 100 plain local-global iterations (kappa = 1e4, no callback) on the same net,
   with both objectives, the solver's counters (factorisations of the plane system, KKT steps,
-  their conjugate-gradient solves) and its time split (``timings_s``);
+  their conjugate-gradient solves), its time split (``timings_s``), wall and CPU times, their
+  ratios to the reference, the goal (0.2) and the load average before and after the row;
 - ``deep``: the deep corner-supported force-density nets (n = 30, 60; linear stretch springs,
   equal weights, 1.5 m rise on the 6 m triangle; free and with the six supports fixed), the
   former solver's hard cases: iterations, planarity, stationarity, time against the same
@@ -45,8 +46,10 @@ sys.path.insert(0, str(ROOT))
 from hexfem import GeometryWarning, hexagon_net  # noqa: E402
 from hexfem.formfinding import form_find  # noqa: E402
 from hexfem.planarization import local_global, planarize  # noqa: E402
+from hexfem.planarization.stage import PARDISO_THREADS  # noqa: E402
 
 TARGET = 1e-6
+GOAL_RATIO = 0.2  # issue 20: planarize <= 0.2 x the time of 100 plain local-global iterations
 
 
 def sphere_cap(n, radius=6.0):
@@ -123,39 +126,52 @@ def run_local_global(mesh, *, kappa, growth, cap_s, max_iter):
 
 
 def _median_time(fn, repeat):
-    times, out = [], None
+    """Median wall time, the wall and CPU (process) times of every run, the last result."""
+    times, cpu, out = [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t0)
-    return float(np.median(times)), times, out
+        cpu.append(time.process_time() - c0)
+    return float(np.median(times)), times, cpu, out
 
 
 def against_local_global(mesh, *, fixed=None, repeat=3):
-    """planarize to 1e-9 and 100 plain local-global iterations, alternated, medians."""
+    """planarize to 1e-9 and 100 plain local-global iterations, medians, wall and CPU time.
+
+    The CPU-time ratio is the figure on a shared machine: both run on one core (the plane
+    system is factorised on one MKL thread), so another process's load slows the wall
+    clock of either without changing its CPU time much."""
+    load_start = list(os.getloadavg())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", GeometryWarning)
-        t_al, times_al, r = _median_time(
+        t_al, times_al, cpu_al, r = _median_time(
             lambda: planarize(mesh, fixed=fixed, on_fail="warn"), repeat)
-        t_lg, times_lg, (q, k) = _median_time(
+        t_lg, times_lg, cpu_lg, (q, k) = _median_time(
             lambda: local_global(mesh, fixed=fixed, kappa=1e4, max_iter=100), repeat)
     lg_planarity = float(mesh.with_vertices(q).face_planarity()[1].max())
+    ratio_cpu = float(np.median(cpu_al)) / float(np.median(cpu_lg))
     return {
+        "load_average_start": load_start,
+        "load_average_end": list(os.getloadavg()),
         "faces": mesh.n_faces,
         "vertices": mesh.n_vertices,
         "fixed": 0 if fixed is None else int(len(fixed)),
         "input_planarity_max": float(mesh.face_planarity()[1].max()),
         "planarize": {
-            "time_s": t_al, "times_s": times_al, "iterations": r.iterations,
+            "time_s": t_al, "times_s": times_al, "cpu_s": cpu_al, "iterations": r.iterations,
             "converged": r.converged, "planarity_max": r.planarity_max,
             "stationarity": r.stationarity, "objective_m2": float(np.sum(r.closeness_m**2)),
             "solver": r.solver, "timings_s": r.timings,
         },
         "local_global_100": {
-            "time_s": t_lg, "times_s": times_lg, "iterations": k, "kappa": 1e4,
+            "time_s": t_lg, "times_s": times_lg, "cpu_s": cpu_lg, "iterations": k, "kappa": 1e4,
             "planarity_max": lg_planarity, "objective_m2": float(np.sum((q - mesh.vertices) ** 2)),
         },
         "time_ratio_to_local_global_100": t_al / t_lg,
+        "cpu_ratio_to_local_global_100": ratio_cpu,
+        "goal_ratio": GOAL_RATIO,
+        "goal_met_cpu": bool(ratio_cpu <= GOAL_RATIO),
     }
 
 
@@ -190,7 +206,9 @@ def main(argv=None) -> int:
               f"{row['local_global_100']['time_s']:.3f} s (planarity "
               f"{row['local_global_100']['planarity_max']:.2g}, objective "
               f"{row['local_global_100']['objective_m2']:.4g}): ratio "
-              f"{row['time_ratio_to_local_global_100']:.2f}", flush=True)
+              f"{row['time_ratio_to_local_global_100']:.2f} wall, "
+              f"{row['cpu_ratio_to_local_global_100']:.2f} CPU (load "
+              f"{row['load_average_start'][0]:.1f} -> {row['load_average_end'][0]:.1f})", flush=True)
     if "deep" in args.only:
         extra["deep"] = []
         for n in (30, 60):
@@ -202,7 +220,8 @@ def main(argv=None) -> int:
                 print(f"deep n={n} fixed={row['fixed']}: converged {al['converged']} in "
                       f"{al['iterations']} it, planarity {al['planarity_max']:.2g}, "
                       f"stationarity {al['stationarity']:.2g}, {al['time_s']:.3f} s = "
-                      f"{row['time_ratio_to_local_global_100']:.2f} x local-global x100",
+                      f"{row['time_ratio_to_local_global_100']:.2f} wall / "
+                      f"{row['cpu_ratio_to_local_global_100']:.2f} CPU x local-global x100",
                       flush=True)
     rows = []
     if "domes" not in args.only:
@@ -243,7 +262,8 @@ def main(argv=None) -> int:
         "target_planarity": TARGET,
         "machine": {"python": platform.python_version(), "processor": platform.machine(),
                     "cpus": os.cpu_count(), "load_average_at_end": list(os.getloadavg()),
-                    "MKL_NUM_THREADS": os.environ.get("MKL_NUM_THREADS")},
+                    "MKL_NUM_THREADS": os.environ.get("MKL_NUM_THREADS"),
+                    "planarization_pardiso_threads": PARDISO_THREADS},
         "notes": "times in s; planarity relative to the face's mean edge; objective = "
                  "sum |q - p|^2; local-global 'fixed' has kappa = 1e4, 'continuation' kappa "
                  "= 1 growing x1.5 per iteration; None = target not reached within the cap",

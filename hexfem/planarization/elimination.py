@@ -101,7 +101,7 @@ class _System:
         return rq, rp
 
     def kkt(self, gf: np.ndarray, ev, step, kappa: float, *, rtol: float = 1e-2,
-            max_cg: int = 20, strict: bool = False):
+            max_cg: int = 12):
         """The Newton step of the KKT conditions, from the factorised L_A matrix A.
 
         The AL step solves ``A dx = -(g_f + J^T y)``; the KKT step ``W dx + J^T lam+ = -g_f``,
@@ -112,7 +112,8 @@ class _System:
         determines (nearly dependent corners), the ones on which the multiplier iteration
         ``lam += kappa c`` crawls. Each CG step is one solve with the existing factorisation.
 
-        Returns (xq, xp, lam+ per group, cg iterations) or None.
+        Returns (xq, xp, lam+ per group, cg iterations), or None when a curvature is not
+        positive or the residual is not below ``rtol`` of its start within ``max_cg``.
         """
         v0q, v0p = self.solve(gf, [np.zeros_like(x) for x in step[1]])
         if v0q is None:
@@ -147,8 +148,8 @@ class _System:
             r = [u - step_len * v for u, v in zip(r, sp_)]
             if max(float(np.abs(x).max(initial=0.0)) for x in r) <= target:
                 break
-            if it == max_cg and strict:
-                return None
+            if it == max_cg:
+                return None  # not converged: the trial is given up
             z = [kappa * x for x in r]
             rz_new = dot(r, z)
             pdir = [u + (rz_new / rz) * v for u, v in zip(z, pdir)]

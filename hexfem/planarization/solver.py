@@ -38,8 +38,9 @@ KAPPA_GROWTH = 10.0  # penalty increase when |c| did not fall by DECREASE
 DECREASE = 0.25
 MAX_INNER = 50  # inner steps before an outer update is forced
 C_FLOOR = 1e-12  # constraint violation (mean edges) treated as round-off
-KKT_MAX_CG = 20
-KKT_STRICT = False
+# CG iterations of a KKT trial; a trial not converged by then is rejected (the accepted ones
+# took at most 11 on the form-found n = 90 net, the rejected ones ran to 20 and were wasted)
+KKT_MAX_CG = 12
 STALL = 40  # iterations without halving the stationarity (once planar) before giving up
 
 
@@ -366,7 +367,7 @@ def _try_kkt(model: Model, system: _System, d, n, e, ev, basis, kappa, stationar
     """A KKT (SQP) step from the AL factorisation, kept if it halves both the constraint
     violation and the Lagrangian gradient; else None (the caller takes the AL step)."""
     gf = model.objective_gradient(d)
-    out = system.kkt(gf, ev, system.step, kappa, max_cg=KKT_MAX_CG, strict=KKT_STRICT)
+    out = system.kkt(gf, ev, system.step, kappa, max_cg=KKT_MAX_CG)
     if out is None:
         return None
     xq, xp, lam_new, cg = out
