@@ -225,7 +225,7 @@ class Model:
             pts = q[g.verts]
             edge = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2).mean(axis=1)
             pts = pts - pts.mean(axis=1, keepdims=True)
-            _, vec = np.linalg.eigh(np.einsum("fki,fkj->fij", pts, pts))  # 3 x 3 scatter
+            _, vec = np.linalg.eigh(np.matmul(pts.transpose(0, 2, 1), pts))  # 3 x 3 scatter
             dist = np.abs(np.einsum("fki,fi->fk", pts, vec[:, :, 0])).max(axis=1)
             out[g.faces] = np.where(edge > 0, dist / np.where(edge > 0, edge, 1.0), 0.0)
         return out
