@@ -18,7 +18,8 @@ constructor searches ``sys.prefix`` for mkl_rt, ~0.3 s, once per process). Every
 PARDISO holds one process-wide lock, and nothing else does: any number of factorisations may
 be open at once, in any thread, and their calls run one at a time. The rule assumes nothing
 of MKL's thread safety across handles, and costs little: each call already uses all cores
-through OpenMP. The one way to keep state between factorisations is explicit: an
+through OpenMP (unless the factorisation asks for fewer, ``factorize(..., threads=k)``, set
+for the calling thread around each of its calls: small systems on a loaded machine). The one way to keep state between factorisations is explicit: an
 :class:`AnalysisCache` that its owner passes in, which keeps PARDISO's ordering and symbolic
 analysis while the sparsity pattern holds (a Newton iteration).
 
