@@ -178,18 +178,34 @@ def test_solid_solve_of_a_singular_stiffness_is_an_input_error():
 
 
 @needs_pardiso
-def test_one_thread_per_call_solves_the_same_and_restores_mkl():
+def test_one_thread_per_call_solves_the_same_and_restores_mkl(monkeypatch):
     # a 2-D Laplacian (5-point, n^2 unknowns): one thread must solve it as the default does, and
-    # the calling thread's MKL setting is back to its own after every call
+    # the calling thread's MKL setting is back to its own after every call; MKL itself reports
+    # the thread count each PARDISO call ran with
+    import pypardiso
+
+    seen = []
+    raw = pypardiso.PyPardisoSolver._call_pardiso
+
+    def spy(self, a, b):
+        seen.append(int(self.libmkl.mkl_get_max_threads()))
+        return raw(self, a, b)
+
+    monkeypatch.setattr(pypardiso.PyPardisoSolver, "_call_pardiso", spy)
     n = 60
     t = laplacian(n)
     a = sp.csr_matrix(sp.kron(sp.identity(n), t) + sp.kron(t, sp.identity(n)))
     b = np.random.default_rng(3).standard_normal(n * n)
     before = linalg._set_local_threads(0)  # 0: no local setting; returns the previous one
     assert before == 0
-    with linalg.factorize(a, method="pardiso", threads=1) as one, linalg.factorize(a, method="pardiso") as all_:
-        x1, x2 = one.solve(b), all_.solve(b)
-        assert linalg._set_local_threads(0) == 0  # restored after the factorisation's calls
+    with linalg.factorize(a, method="pardiso", threads=1) as one:
+        x1 = one.solve(b)
+        assert seen == [1, 1, 1]  # analysis, factorisation, solve on one thread
+        assert linalg._set_local_threads(0) == 0  # restored after each call
+    seen.clear()
+    with linalg.factorize(a, method="pardiso") as all_:
+        x2 = all_.solve(b)
+        assert seen == [linalg._library().libmkl.mkl_get_max_threads()] * 3  # MKL's own setting
     assert np.abs(a @ x1 - b).max() < 1e-10
     assert np.abs(x1 - x2).max() < 1e-10 * np.abs(x2).max()
     for bad in (0, -2, 1.5, True):
