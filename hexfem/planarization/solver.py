@@ -38,6 +38,9 @@ KAPPA_GROWTH = 10.0  # penalty increase when |c| did not fall by DECREASE
 DECREASE = 0.25
 MAX_INNER = 50  # inner steps before an outer update is forced
 C_FLOOR = 1e-12  # constraint violation (mean edges) treated as round-off
+# CG iterations of a KKT trial; a trial not converged by then is rejected (the accepted ones
+# took at most 11 on the form-found n = 90 net, the rejected ones ran to 20 and were wasted)
+KKT_MAX_CG = 12
 STALL = 40  # iterations without halving the stationarity (once planar) before giving up
 
 
@@ -179,9 +182,10 @@ class Model:
             f, k = len(g.faces), g.k
             nf, Tf = n[g.faces], T[g.faces]
             gq += self.scatter(g, y[:, :, None] * nf[:, None, :])
-            a = np.concatenate([np.einsum("fki,fai->fka", U, Tf), np.ones((f, k, 1))], axis=2)
-            gp.append(np.einsum("fk,fka->fa", y, a))
-            Hpp = kappa * np.einsum("fka,fkb->fab", a, a)
+            a = np.ones((f, k, 3))
+            a[:, :, :2] = np.matmul(U, Tf.transpose(0, 2, 1))  # (t_1, t_2) . U, and 1 for e
+            gp.append(np.matmul(y[:, None, :], a)[:, 0])
+            Hpp = kappa * np.matmul(a.transpose(0, 2, 1), a)
             if exact:
                 Hpp[:, :2, :2] -= np.einsum("fk,fk->f", y, c)[:, None, None] * np.eye(2)
             if shift:
@@ -221,7 +225,7 @@ class Model:
             pts = q[g.verts]
             edge = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2).mean(axis=1)
             pts = pts - pts.mean(axis=1, keepdims=True)
-            _, vec = np.linalg.eigh(np.einsum("fki,fkj->fij", pts, pts))  # 3 x 3 scatter
+            _, vec = np.linalg.eigh(np.matmul(pts.transpose(0, 2, 1), pts))  # 3 x 3 scatter
             dist = np.abs(np.einsum("fki,fi->fk", pts, vec[:, :, 0])).max(axis=1)
             out[g.faces] = np.where(edge > 0, dist / np.where(edge > 0, edge, 1.0), 0.0)
         return out
@@ -363,7 +367,7 @@ def _try_kkt(model: Model, system: _System, d, n, e, ev, basis, kappa, stationar
     """A KKT (SQP) step from the AL factorisation, kept if it halves both the constraint
     violation and the Lagrangian gradient; else None (the caller takes the AL step)."""
     gf = model.objective_gradient(d)
-    out = system.kkt(gf, ev, system.step, kappa)
+    out = system.kkt(gf, ev, system.step, kappa, max_cg=KKT_MAX_CG)
     if out is None:
         return None
     xq, xp, lam_new, cg = out
