@@ -203,6 +203,25 @@ def test_size_field_is_graded_scales_and_bounds():
         SizeField(np.zeros((1, 3)), [0.0], 0.3, 0.1)
 
 
+def test_size_field_local_evaluators_agree_with_the_field_in_their_balls():
+    # The pruned per-face evaluators gmsh's callback uses must give the field's own value
+    # (a minimum over fewer seeds: the pruning may drop only seeds that never win in the ball);
+    # balls and points drawn at random, ball seeds with radii among point seeds.
+    rng = np.random.default_rng(7)
+    f = SizeField(rng.random((300, 3)), 0.002 + 0.03 * rng.random(300), 0.4, 0.05,
+                  radii=np.where(rng.random(300) < 0.2, 0.02 * rng.random(300), 0.0))
+    c, r = rng.random((40, 3)), 0.15 * rng.random(40)
+    evs = f.local_evaluators(c, r)
+    d = rng.normal(size=(40, 60, 3))
+    d *= (r[:, None] * rng.random((40, 60)) / np.linalg.norm(d, axis=2))[..., None]
+    pts = c[:, None, :] + d
+    want = f(pts.reshape(-1, 3)).reshape(40, 60)
+    got = np.array([[ev(*p) for p in ps] for ev, ps in zip(evs, pts)])
+    assert np.abs(got - want).max() <= 1e-15
+    assert np.any(want < f.h_max)  # the balls do see seeds
+    assert SizeField(np.zeros((0, 3)), [], 0.4, 0.05).local_evaluators(c[:1], r[:1])[0](0.0, 0.0, 0.0) == 0.05
+
+
 def test_graded_quad_mesh_follows_the_size_field():
     # a seed at one corner of the unit square: elements near it are small, far ones at the
     # background size; every element is a quad; the mesh still covers the square exactly.

@@ -165,6 +165,20 @@ def test_square_plate_is_a_structured_grid_of_squares():
     assert np.all(c[:, 2] > 0)
 
 
+def test_bow_tie_faces_are_refused_by_name():
+    # a wall whose node axes cross within its height is a bow-tie: gmsh leaves it (and other
+    # faces) without elements instead of saying so; mesh_parts must refuse it naming the face
+    from hexfem.errors import InputError
+    from hexfem.net.polymesh import PolyMesh
+
+    v = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [3, 0, 0], [2, 0, 0], [3, 1, 0], [2, 1, 0]])
+    ok = PolyMesh.from_faces(v[:4], [[0, 1, 2, 3]])
+    assert mesh_parts(ok, mesh_size=0.25).n_elements == 16
+    mesh = PolyMesh.from_faces(v, [[0, 1, 2, 3], [4, 5, 6, 7]])  # face 1: (3,0) (2,0) (3,1) (2,1) crosses itself
+    with pytest.raises(InputError, match=r"self-intersect.*faces 1\)"):
+        mesh_parts(mesh, mesh_size=0.25)
+
+
 def test_structured_quads_rules():
     # non-convex, non-quad and refined faces stay unstructured; a free side takes its
     # opposite's count only when uniform and about as long

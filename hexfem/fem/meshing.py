@@ -142,6 +142,7 @@ def mesh_parts(
         (element, order)
     ]
     t0 = time.perf_counter()
+    _check_simple(mesh)
     used = np.unique(mesh.face_indices)
     edges = mesh.edges
     he = mesh.halfedges
@@ -371,27 +372,50 @@ def _refined_faces(mesh: PolyMesh, size_field, h: float) -> np.ndarray:
     bound = getattr(size_field, "face_bound", None)
     if bound is None:
         return np.ones(mesh.n_faces, dtype=bool)
-    # a ball around each face: centroid and largest corner distance
-    c = mesh.face_centroids
-    f = np.repeat(np.arange(mesh.n_faces), mesh.face_sizes)
-    r = np.zeros(mesh.n_faces)
-    np.maximum.at(r, f, np.linalg.norm(mesh.vertices[mesh.face_indices] - c[f], axis=1))
+    c, r = _face_balls(mesh)
     return np.asarray(bound(c, r), dtype=float) < h
 
 
 def _size_callback(mesh: PolyMesh, size_field, h: float, refined_faces: np.ndarray):
-    """gmsh size callback: the field inside faces it refines, gmsh's own size elsewhere."""
-    refined = np.concatenate([[True], refined_faces])
+    """gmsh size callback: the field inside faces it refines, gmsh's own size elsewhere.
+
+    With ``size_field.local_evaluators`` (:meth:`hexfem.fem.adapt.SizeField.local_evaluators`)
+    each refined face evaluates only the seeds that can matter inside it, in plain Python; the
+    whole field otherwise (and for points gmsh asks about on curves and corners).
+    """
+    refined = [True] + [bool(v) for v in refined_faces]
     point = np.zeros((1, 3))
+    local = [None] * (mesh.n_faces + 1)
+    make = getattr(size_field, "local_evaluators", None)
+    faces = np.flatnonzero(refined_faces)
+    if make is not None and faces.size:
+        c, r = _face_balls(mesh)
+        for f, ev in zip(faces, make(c[faces], r[faces] * (1.0 + 1e-9) + 1e-12)):
+            local[f + 1] = ev
+    n_faces = mesh.n_faces
 
     def callback(dim, tag, x, y, z, lc):
         # lc: what gmsh would use (h, or finer near finely divided edges)
-        if dim == 2 and 0 < tag <= mesh.n_faces and not refined[tag]:
-            return lc
+        if dim == 2 and 0 < tag <= n_faces:
+            if not refined[tag]:
+                return lc
+            ev = local[tag]
+            if ev is not None:
+                v = ev(x, y, z)
+                return v if v < lc and v < h else min(lc, h)
         point[0] = (x, y, z)
         return float(min(lc, h, size_field(point)[0]))
 
     return callback
+
+
+def _face_balls(mesh: PolyMesh) -> tuple[np.ndarray, np.ndarray]:
+    """(F, 3) centroids and (F,) largest corner distance of the faces: a ball holding each face."""
+    c = mesh.face_centroids
+    f = np.repeat(np.arange(mesh.n_faces), mesh.face_sizes)
+    r = np.zeros(mesh.n_faces)
+    np.maximum.at(r, f, np.linalg.norm(mesh.vertices[mesh.face_indices] - c[f], axis=1))
+    return c, r
 
 
 def _orient(nodes, conn, part, frames, cell_type):
@@ -408,6 +432,26 @@ def _orient(nodes, conn, part, frames, cell_type):
         else:  # triangle6: corners 0 1 2, mid-edges 01 12 20
             conn[flip] = conn[flip][:, [0, 2, 1, 5, 4, 3]]
     return conn
+
+
+def _check_simple(mesh: PolyMesh) -> None:
+    """Refuse faces whose edges cross in their own plane (bow-ties): gmsh cannot mesh them.
+
+    gmsh does not say so: it reports intersections in the 1D mesh, retries, and leaves that
+    face and others empty (measured on the pavilion at n = 36 with 0.1 m walls: 18 walls whose
+    two node axes cross within the wall height, 54 surfaces without elements).
+    """
+    from ..planarization.convexity import face_convexity
+
+    bad = face_convexity(mesh).self_intersecting_faces
+    if bad.size:
+        ids = ", ".join(map(str, bad[:8])) + (", ..." if bad.size > 8 else "")
+        raise InputError(
+            f"{bad.size} face(s) self-intersect in their own plane (two of their edges cross: "
+            f"faces {ids}); gmsh cannot mesh a bow-tie. For panel boxes these are walls whose node "
+            "axes cross within the wall height (short edges under steep axes): give a lower "
+            "wall_height or change the form there"
+        )
 
 
 def _check_size(value) -> float:
