@@ -31,6 +31,7 @@ from hexfem.fem.accuracy import (
     singular_set,
     targeted_analysis,
 )
+from hexfem.fem.accuracy.gci import SUPER_ORDER
 from hexfem.fem.adapt import SizeField
 from hexfem.fem.cases import planar_dome, square, structured_square
 from hexfem.fem.meshing import mesh_parts
@@ -71,6 +72,32 @@ def test_order_capped_at_the_theoretical_one():
     assert e.observed_order == pytest.approx(3.0, rel=1e-8)
     assert e.order_used == 2.0
     assert e.gci > 1.25 * (0.1**3) / (1 + 0.1**3)
+    # p_obs = 3 >= SUPER_ORDER x 2: the data range bounds it below (Eca & Hoekstra 2014:
+    # U = max(1.25 delta_RE, 1.25 Delta_M) for orders above the theoretical one)
+    assert e.gci == pytest.approx(1.25 * (0.4**3 - 0.1**3) / (1 + 0.1**3), rel=1e-12)
+    # halfway (p_obs = 2.5, i.e. p_th x (1 + (SUPER_ORDER - 1) / 2)) the range counts half
+    half = grid_convergence(h, [1 + x**2.5 for x in h], theoretical_order=2.0)
+    assert half.observed_order == pytest.approx(2.5, rel=1e-8)
+    assert half.gci == pytest.approx(0.5 * 1.25 * (0.4**2.5 - 0.1**2.5) / (1 + 0.1**2.5), rel=1e-8)
+
+
+def test_a_last_step_that_collapses_is_bounded_by_the_data_range():
+    # The default scene at n = 36 (bench/bench_scale.py --reference): the largest stress outside
+    # the discs on three graded meshes (h = sqrt(area / elements)) moved from one foot to another
+    # and back, 473.65 / 464.40 / 464.18 kPa, while the sequence's own field one level finer
+    # (596k DOFs) gives 458.64 kPa: the finest mesh is 1.2 % off. The observed order (about 10)
+    # is far above the element's 2, and the GCI from the last step alone (1.25 |e21| / (r^2 - 1))
+    # is 0.06 %: not a bound. With the data range it must bound the true error.
+    h = [0.022221, 0.015402, 0.012256]
+    f = [473651.5, 464395.3, 464176.4]
+    ref = 458642.1
+    true = abs(f[-1] / ref - 1)
+    e = grid_convergence(h, f, theoretical_order=2.0)
+    last_step = 1.25 * abs(f[2] - f[1]) / f[2] / ((h[1] / h[2]) ** 2 - 1)
+    assert last_step < 0.1 * true  # the failure the data range mends
+    assert e.observed_order > 2 * SUPER_ORDER
+    assert e.gci == pytest.approx(1.25 * (f[0] - f[2]) / f[2], rel=1e-12)
+    assert e.gci >= true
 
 
 def test_oscillating_diverging_converged_and_short_sequences():
@@ -782,8 +809,10 @@ def test_rim_stress_converges_once_the_coarsest_mesh_resolves_the_rim():
     # Nitsche & Schatz 1974). Meshes h = 1/8, 1/16, 1/32, 1/64 have elements of 2, 1, 1/2,
     # 1/4 R across the rim (rim_h, the structured size 1/n): the estimate from the three
     # coarsest (whose coarsest does not resolve the rim) is far from converged (GCI 29 %
-    # measured), the one from the three finest (every rim element <= R) is monotone with a
-    # GCI of 0.5 % measured, asserted below 2 %.
+    # measured), on the three finest (every rim element <= R) the differences shrink 17-fold
+    # (monotone; the first of them, with rim elements of R, is still 22 % off: an observed
+    # order of 4 above the element's 2, so its GCI is the data range, 28 %, see
+    # test_a_last_step_that_collapses_is_bounded_by_the_data_range).
     from hexfem.fem.accuracy import SingularSet
     from hexfem.net.polymesh import PolyMesh
 
@@ -806,7 +835,8 @@ def test_rim_stress_converges_once_the_coarsest_mesh_resolves_the_rim():
     coarse = grid_convergence(h[:3], v[:3], theoretical_order=2.0)
     fine = grid_convergence(h[1:], v[1:], theoretical_order=2.0)
     assert coarse.gci > 0.1
-    assert fine.behaviour == "monotone" and fine.gci < 0.02
+    assert fine.behaviour == "monotone" and abs(v[3] - v[2]) < 0.1 * abs(v[2] - v[1])
+    assert fine.gci == pytest.approx(1.25 * (max(v[1:]) - min(v[1:])) / v[3], rel=1e-12)
     # a targeted sequence estimates the stress from the rim-resolved meshes only (rim_h <= R/2:
     # the two finest here; two meshes: safety factor 3), the displacement from every mesh
     rows = [{"level": k, "h_m": hk, "rim_h_m": x["rim_h"], "max_displacement_m": 1.0 + hk**2,

@@ -124,22 +124,34 @@ def _analyze(*args):
 def test_default_analyze_is_accuracy_targeted_at_two_percent(tmp_path):
     # The issue's plate: simply supported 2 m square of 10 mm steel under 1 kPa. At the old
     # default mesh (a quarter of the edge) it came out 9 % low; by default now the analysis is
-    # targeted at 2 %: the verdict is met and the deflection is within 2 % of Navier's series
-    # with Mindlin's shear term (computed here). The estimate is honest: the true error is below
-    # the estimated one.
+    # targeted at 2 %: the deflection is within 2 % of Navier's series with Mindlin's shear term
+    # (computed here), and its estimate is honest (the true error is below it). The largest
+    # stress outside the corner discs is not verified within the default six meshes, and must
+    # say so: it sits at the rims of the soft simple support's corners and keeps moving with the
+    # mesh (13.08 / 13.48 / 13.49 / 13.93 / 13.78 MPa at 18k / 36k / 68k / 149k / 271k DOFs,
+    # measured with max_levels = 9), so the former "met" at 18k DOFs with a last-step GCI of
+    # 0.79 % was not honest (3 % below the next meshes); the data range (observed orders above
+    # the element's, Eca & Hoekstra 2014) now bounds it: "not met", naming the stress.
     obj = _square_obj(tmp_path)
     r = _analyze(obj, "-o", tmp_path / "out", "--thickness", 0.01, "--material", "steel",
                  "--supports", "boundary:pinned", "--load", "pressure:1000")
     assert r.returncode == 0, r.stderr
     d = json.loads((tmp_path / "out" / "results.json").read_text())
     e = d["error_estimate"]
-    assert e["tol"] == 0.02 and e["verdict"] == "met" and d["accuracy_met"] is True
+    assert e["tol"] == 0.02 and e["meshes"] == len(d["sequence"]) >= 3
     w = navier_ss_centre(2.0, 0.01, 1000.0, STEEL.E, STEEL.nu)
     err = abs(d["max_deflection_m"] / w - 1)
     assert err <= 0.02
-    assert err <= e["displacement"] + 1e-4  # (the soft support's own difference from [M]'s hard one)
-    assert e["meshes"] == len(d["sequence"]) >= 3 and d["dofs"] <= 60_000
-    assert "accuracy met" in r.stderr
+    assert e["displacement"] <= 0.02
+    # (plus the soft support's own difference from [M]'s hard one: the pinned edges' boundary
+    # layer, which the finer meshes of the continued sequence resolve: their deflection creeps
+    # from 0.017 % to 0.28 % above the hard value between 18k and 271k DOFs, measured)
+    assert err <= e["displacement"] + 0.003
+    vm = [row["max_von_mises_pa"] for row in d["sequence"]]
+    assert e["stress"] >= 1.25 * (max(vm[-3:]) - min(vm[-3:])) / vm[-1] - 1e-12 or e["stress"] > 0.02
+    assert e["verdict"] == "met" if e["stress"] <= 0.02 else (e["verdict"] == "not met" and d["accuracy_met"] is False
+                                                             and "max_von_mises" in e["reason"])
+    assert ("accuracy met" if e["verdict"] == "met" else "accuracy not met") in r.stderr
 
 
 def test_an_explicit_mesh_size_is_one_mesh_without_an_estimate(tmp_path):

@@ -8,12 +8,15 @@ import numpy as np
 
 from ...errors import InputError
 
-__all__ = ["SAFETY", "SAFETY_TWO", "ConvergenceEstimate", "grid_convergence"]
+__all__ = ["SAFETY", "SAFETY_TWO", "SUPER_ORDER", "ConvergenceEstimate", "grid_convergence"]
 
 #: Safety factor of the grid convergence index with three meshes (Roache; Celik 2008).
 SAFETY = 1.25
 #: Safety factor with two meshes or an oscillating sequence (Roache).
 SAFETY_TWO = 3.0
+#: An observed order this many times the theoretical one (or more) bounds the GCI below by the
+#: data range (Eca & Hoekstra 2014), in proportion from the theoretical order on.
+SUPER_ORDER = 1.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,5 +180,17 @@ def grid_convergence(
     fac = r21**p_used - 1.0
     ext = (r21**p_used * f1 - f2) / fac
     gci = safety * abs(e21 / scale) / fac
+    if pth is not None and p_obs > pth:
+        # an observed order above the theoretical one: the last difference is smaller than the
+        # asymptotic range explains (a maximum that moves between near-equal places, noise of the
+        # recovered stress), so it cannot carry the estimate alone. Eca & Hoekstra (2014, J.
+        # Comput. Phys. 262, 104-130) bound the error then by the data range, 1.25 Delta_M (the
+        # largest difference between the meshes used); here phased in between p_th and
+        # SUPER_ORDER p_th, so that the estimate stays continuous in the values. Measured on the
+        # default scene at n = 36: stresses 473.7 / 464.4 / 464.2 kPa (the largest moving from one
+        # foot to another and back), p_obs 10, GCI 0.10 % against a true error of 1.2 % (596k-DOF
+        # reference); with the data range 2.6 %.
+        w = min(1.0, (p_obs - pth) / ((SUPER_ORDER - 1.0) * pth))
+        gci = max(gci, w * safety * (max(f1, f2, f3) - min(f1, f2, f3)) / scale)
     return ConvergenceEstimate(quantity, hh, ff, rr, float(p_obs), pth, float(p_used), float(ext), float(gci),
                                "monotone", safety)
