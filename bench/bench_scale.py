@@ -29,7 +29,8 @@ larger n needs to get through fabrication (measured by running the stages up to 
   so n = 90 stops at fabrication; the run records the message.
 
 Writes bench/results/scale.json (runs of other n kept). Run:
-``.venv/bin/python bench/bench_scale.py --n 36 --reference`` (about 10 minutes on 2 loaded cores).
+``.venv/bin/python bench/bench_scale.py --n 36 --reference`` (12 minutes at a load average of 11 on
+2 cores: the run 610 s, the reference 102 s).
 """
 
 from __future__ import annotations
@@ -99,6 +100,7 @@ def run_scene(n: int, work: Path) -> dict:
     if out.exists():
         raise SystemExit(f"bench_scale: {out} exists; give a fresh --work folder")
     load_before = os.getloadavg()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.run([sys.executable, "-m", "pipeline", "run", str(scene), "-o", str(out)],
@@ -109,7 +111,9 @@ def run_scene(n: int, work: Path) -> dict:
         "n": n, "overrides": {f"{s}.{k}": json.loads(v) for s, k, v in OVERRIDES.get(n, [])},
         "exit_status": proc.returncode, "wall_s": wall, "goal_s": GOAL_S.get(n),
         "load_before": list(load_before), "load_after": list(os.getloadavg()),
-        "peak_rss_gib": usage.ru_maxrss / 2**20, "child_cpu_s": usage.ru_utime + usage.ru_stime,
+        # the largest child so far (one run per n: run n alone for its own peak), CPU of this child only
+        "peak_rss_gib": usage.ru_maxrss / 2**20,
+        "child_cpu_s": usage.ru_utime + usage.ru_stime - before.ru_utime - before.ru_stime,
         "stderr_tail": proc.stderr.strip().splitlines()[-3:],
     }
     if not (out / "summary.json").is_file():
