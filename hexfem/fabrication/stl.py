@@ -8,11 +8,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .joints import Joints
 from .stage import Fabrication
 from ..net.geometry import check_closed_surface
 from ..units import MM
 
-__all__ = ["write_stl", "read_stl", "joint_print_mesh", "write_joint_stls"]
+__all__ = ["write_stl", "read_stl", "joint_print_mesh", "cup_print_mesh", "write_joint_stls"]
 
 log = logging.getLogger("hexfem")
 
@@ -52,43 +53,50 @@ def read_stl(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def joint_print_mesh(fab: Fabrication, j: int, *, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
-    """Closed triangle mesh of joint ``j`` with its screw apertures, in metres.
+    """Closed triangle mesh of the fabricated joint ``j`` with its screw apertures, in metres
+    (:func:`cup_print_mesh` of ``fab.parts.joints``)."""
+    return cup_print_mesh(fab.parts.joints, j, segments=segments)
+
+
+def cup_print_mesh(joints: Joints, j: int, *, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """Closed, outward-oriented triangle mesh of joint ``j``'s cup with its screw apertures [m].
 
     Every aperture is a ``segments``-gon on the outer and the inner lateral face joined by a
     strip (the bore) along the screw's axis: a circle of the screw's diameter about the axis,
-    an ellipse on the faces where the screw is inclined to them. Each lateral face is triangulated by Delaunay of its three corners and
-    its aperture polygons (the polygon edges are Delaunay edges since no other point lies
-    near them), dropping the triangles inside an aperture; faces share only their corners, so
-    the mesh is closed. Triangles are oriented outwards.
+    an ellipse on the faces where the screw is inclined to them (up to
+    :data:`hexfem.fabrication.joints.MAX_SCREW_INCLINATION_DEG`). Each lateral face, outer
+    and inner, is triangulated as a polygon with holes (its triangle, its apertures' polygons)
+    by ear clipping (mapbox earcut), which uses the given vertices only: every polygon edge
+    is a mesh edge, so the faces meet the bores and their neighbours edge to edge and the
+    mesh is closed whatever the ellipses' shape. Bores run so that each of their edges is
+    traversed opposite to the face's, so the orientation is consistent by construction.
     """
-    from scipy.spatial import Delaunay
+    import mapbox_earcut
 
-    jo = fab.parts.joints
-    pts, tri = jo.mesh(j)
-    k = int(jo.sides[j])
-    t_shell = jo.thickness
+    pts, tri = joints.mesh(j)
+    k = int(joints.sides[j])
+    t_shell = joints.thickness
     A, P = pts[0], pts[1 : k + 1]
-    h = jo.holes
+    h = joints.holes
     sel = np.flatnonzero(h.part == j)
-    nl, face_of = jo.lateral_faces(j, h.center[sel])
+    nl, face_of = joints.lateral_faces(j, h.center[sel])
     theta = 2 * np.pi * np.arange(segments) / segments
+    nxt = np.roll(np.arange(segments), -1)
     points = [pts]
     n0 = len(pts)
     triangles = [tri[2 * k :]]  # the base ring from the closed cup (outer/inner laterals redone)
     for s in range(k):
         s1 = (s + 1) % k
         e1 = (P[s] - A) / np.linalg.norm(P[s] - A)
-        e2 = np.cross(nl[s], e1)
-        hs = sel[face_of == s]
+        e2 = np.cross(nl[s], e1)  # (e1, e2, nl) right-handed: counter-clockwise in (e1, e2) is outward
         rings_o, rings_i = [], []
-        for hh in hs:
+        for hh in sel[face_of == s]:
             c, r, ax = h.center[hh], 0.5 * h.diameter[hh], h.axis[hh]
             # a circle about the axis (in e1's direction first), carried along the axis onto the
             # outer face, and t / cos further onto the inner face
             u1 = e1 - (e1 @ ax) * ax
             u1 /= np.linalg.norm(u1)
-            u2 = np.cross(ax, u1)
-            circle = r * (np.cos(theta)[:, None] * u1 + np.sin(theta)[:, None] * u2)
+            circle = r * (np.cos(theta)[:, None] * u1 + np.sin(theta)[:, None] * np.cross(ax, u1))
             ring = c + circle - np.outer(circle @ nl[s] / (ax @ nl[s]), ax)
             io = n0 + np.arange(segments)
             ii = io + segments
@@ -96,74 +104,22 @@ def joint_print_mesh(fab: Fabrication, j: int, *, segments: int = 24) -> tuple[n
             n0 += 2 * segments
             rings_o.append(io)
             rings_i.append(ii)
-            # bore: strip between the two polygons, normals towards the axis
-            m1 = np.roll(np.arange(segments), -1)
-            triangles.append(np.column_stack([io, io[m1], ii[m1]]))
-            triangles.append(np.column_stack([io, ii[m1], ii]))
+            # the rings run counter-clockwise about the axis, i.e. clockwise seen from outside
+            # (ax . nl < 0): the outer face runs io[i] -> io[i+1], the inner face (seen from
+            # inside) ii[i+1] -> ii[i]; the bore runs both the other way
+            triangles.append(np.column_stack([io[nxt], io, ii]))
+            triangles.append(np.column_stack([io[nxt], ii, ii[nxt]]))
         allp = np.concatenate(points)
-        for corners, rings, normal in (([0, 1 + s, 1 + s1], rings_o, nl[s]), ([k + 1, k + 2 + s, k + 2 + s1], rings_i, -nl[s])):
-            ids = np.concatenate([np.array(corners)] + rings) if rings else np.array(corners)
+        for corners, rings, outward in (([0, 1 + s, 1 + s1], rings_o, 1.0), ([k + 1, k + 2 + s, k + 2 + s1], rings_i, -1.0)):
+            ids = np.concatenate([np.array(corners)] + rings)
             xy = np.column_stack([(allp[ids] - A) @ e1, (allp[ids] - A) @ e2])
-            if len(ids) == 3:
-                t = np.array([[0, 1, 2]])
-            else:
-                t = Delaunay(xy).simplices
-                cen = xy[t].mean(axis=1)
-                keep = np.ones(len(t), bool)
-                # a triangle is inside a bore where its centroid is closer to the screw's axis than
-                # the polygon's inner radius (the centroid put back into the face's plane)
-                depth = 0.0 if normal is nl[s] else t_shell
-                cen3 = A + cen[:, :1] * e1 + cen[:, 1:] * e2 - depth * nl[s]
-                for hh in hs:
-                    rel = cen3 - h.center[hh]
-                    off = np.linalg.norm(rel - np.outer(rel @ h.axis[hh], h.axis[hh]), axis=1)
-                    keep &= off > 0.5 * h.diameter[hh] * np.cos(np.pi / segments)
-                t = t[keep]
-            t = ids[t]
-            nrm = np.cross(allp[t[:, 1]] - allp[t[:, 0]], allp[t[:, 2]] - allp[t[:, 0]])
-            flip = nrm @ normal < 0
-            t[flip] = t[flip][:, ::-1]
-            triangles.append(t)
-    allp = np.concatenate(points)
-    out = np.concatenate(triangles)
-    # the bores run counter-clockwise around the outward face normal, so they point into the
-    # hole; should a face disagree anyway, re-orient from neighbour to neighbour
-    he = np.concatenate([out[:, [0, 1]], out[:, [1, 2]], out[:, [2, 0]]])
-    if np.unique(he, axis=0).shape[0] != he.shape[0]:
-        out = _orient_consistently(out)
-    return allp, out
-
-
-def _orient_consistently(tri: np.ndarray) -> np.ndarray:
-    """Flip triangles so that every edge is run once each way (breadth-first over neighbours)."""
-    tri = tri.copy()
-    n = len(tri)
-    edges = {}
-    for t in range(n):
-        for a, b in ((0, 1), (1, 2), (2, 0)):
-            key = tuple(sorted((int(tri[t, a]), int(tri[t, b]))))
-            edges.setdefault(key, []).append(t)
-    seen = np.zeros(n, bool)
-    for seed in range(n):
-        if seen[seed]:
-            continue
-        seen[seed] = True
-        stack = [seed]
-        while stack:
-            t = stack.pop()
-            for a, b in ((0, 1), (1, 2), (2, 0)):
-                u, v = int(tri[t, a]), int(tri[t, b])
-                for o in edges[tuple(sorted((u, v)))]:
-                    if o == t or seen[o]:
-                        continue
-                    # o must run the edge v -> u
-                    ro = [int(x) for x in tri[o]]
-                    i = ro.index(u)
-                    if ro[(i + 1) % 3] == v:
-                        tri[o] = tri[o][::-1]
-                    seen[o] = True
-                    stack.append(o)
-    return tri
+            ends = np.cumsum([3] + [len(r) for r in rings]).astype(np.uint32)
+            t = mapbox_earcut.triangulate_float64(xy, ends).astype(np.int64).reshape(-1, 3)
+            u, v = xy[t[:, 1]] - xy[t[:, 0]], xy[t[:, 2]] - xy[t[:, 0]]
+            ccw = (u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]) * outward > 0
+            t = np.where(ccw[:, None], t, t[:, ::-1])
+            triangles.append(ids[t])
+    return np.concatenate(points), np.concatenate(triangles)
 
 
 def write_joint_stls(fab: Fabrication, directory: str | Path, *, apertures: bool = True,
