@@ -312,3 +312,61 @@ def test_box_submodel_without_holes_agrees_with_the_shell(cantilever):
     assert s["equilibrium_error"] < 1e-9
     with pytest.raises(InputError, match="too large"):
         box_joint_submodel(boxes, res, 1, radius=0.55)
+
+
+def test_submodel_sizes_default_and_checks():
+    # the defaults of both sub-models from one rule: h = min(3 t_max, R / 6), band max(2 t_max, 2 h),
+    # at the cantilever's joint (12 mm panels and plies, the 24 mm ply pair, R = 300 mm) h is the
+    # R / 6 cap and the band two elements; with 5 mm parts 3 t and 2 t; given values are checked
+    from hexfem.fem.submodel import HOLE_GRADING, submodel_sizes
+
+    assert submodel_sizes([0.012, 0.012, 0.024], 0.3) == pytest.approx((0.05, 0.1, HOLE_GRADING))
+    assert submodel_sizes([0.005], 0.3) == pytest.approx((0.015, 0.03, HOLE_GRADING))
+    assert submodel_sizes([0.005], 0.3, mesh_size=0.01, band=0.0, hole_grading=0) == (0.01, 0.0, 0.0)
+    for kw, word in (({"mesh_size": -0.01}, "mesh_size=-0.01"), ({"mesh_size": float("nan")}, "mesh_size=nan"),
+                     ({"band": 0.3}, "band=0.3 must be between 0 and the radius 0.3"),
+                     ({"hole_grading": -1.0}, "hole_grading=-1.0")):
+        with pytest.raises(InputError, match=word):
+            submodel_sizes([0.005], 0.3, **kw)
+
+
+def test_box_submodel_stresses_by_kind_are_read_on_their_own_parts(cantilever):
+    # the largest stress per kind against the nodes of that kind's tetrahedra, taken from the
+    # result's own cells (E, 10) and their parts: a node numbering read across the element
+    # layout (10, E) once mixed the two (panels 418 kPa where their own nodes carry 106 kPa)
+    from hexfem.fem.boxsubmodel import box_joint_submodel
+
+    fab, boxes, res = cantilever
+    j = box_joint_submodel(boxes, res, 1)
+    r = j.result
+    kind = boxes.structure.kind[r.cell_data["part"]]
+    checked = r.point_data["checked"] > 0
+    for k, name in ((0, "panel"), (1, "wall")):
+        own = np.zeros(len(r.points), bool)
+        own[r.cells["tetra10"][kind == k].ravel()] = True
+        assert j.summary["max_von_mises_by_kind_pa"][name] == r.point_data["von_mises_pa"][own & checked].max()
+    # the panels are the 12 mm slab at the top (z >= -6 mm), the walls below it
+    top = r.points[:, 2] >= -0.5 * float(fab.parts.panels.thickness) - 1e-9
+    own_panel = np.zeros(len(r.points), bool)
+    own_panel[r.cells["tetra10"][kind == 0].ravel()] = True
+    assert np.all(top[own_panel])
+
+
+def test_box_submodel_default_mesh_against_a_finer_one(cantilever):
+    # the default sub-model (50 mm: min(3 t_max, R / 6), the holes' mesh graded) against one at a
+    # quarter of its mesh size reading the same region (the default's band): the region's largest
+    # stress, here at a pilot hole 9 mm above the wall's free bottom edge, within 4 %: the graded
+    # series from 50 to 9 mm lies within 2.1 % of the mean of three 6 mm runs, which themselves
+    # spread 2.3 % (bench/study_submodel_mesh.py, band fixed). Measured here +1.3 %; without the
+    # grading -5.3 % (this test fails with hole_grading=0)
+    from hexfem.fem.boxsubmodel import box_holes, box_joint_submodel
+
+    fab, boxes, res = cantilever
+    holes = box_holes(fab, boxes)
+    coarse = box_joint_submodel(boxes, res, 1, holes=holes)
+    fine = box_joint_submodel(boxes, res, 1, holes=holes, mesh_size=coarse.summary["mesh_size_m"] / 4,
+                              band=coarse.band)
+    c, f = coarse.summary, fine.summary
+    assert c["holes"] == f["holes"] > 0 and f["dofs"] > 1.5 * c["dofs"]
+    assert c["max_von_mises_pa"] == pytest.approx(f["max_von_mises_pa"], rel=0.04)
+    assert max(c["max_von_mises_at_holes_pa"]) == pytest.approx(max(f["max_von_mises_at_holes_pa"]), rel=0.04)

@@ -110,7 +110,8 @@ def cup_print_mesh(joints: Joints, j: int, *, segments: int = 24) -> tuple[np.nd
             triangles.append(np.column_stack([io[nxt], io, ii]))
             triangles.append(np.column_stack([io[nxt], ii, ii[nxt]]))
         allp = np.concatenate(points)
-        for corners, rings, outward in (([0, 1 + s, 1 + s1], rings_o, 1.0), ([k + 1, k + 2 + s, k + 2 + s1], rings_i, -1.0)):
+        for corners, rings, outward in (([0, 1 + s, 1 + s1], rings_o, 1.0),
+                                        ([k + 1, k + 2 + s, k + 2 + s1], rings_i, -1.0)):
             ids = np.concatenate([np.array(corners)] + rings)
             xy = np.column_stack([(allp[ids] - A) @ e1, (allp[ids] - A) @ e2])
             ends = np.cumsum([3] + [len(r) for r in rings]).astype(np.uint32)

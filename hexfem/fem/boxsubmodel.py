@@ -22,8 +22,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..net.polymesh import PolyMesh
-from .submodel import (JointSubmodel, _cut_equilibrium_error, _driven_by_shell, _holes_in, _mesh_pieces,
-                       _nodal_von_mises, _region_system, corner_sector, segment_distance)
+from .submodel import (HOLE_GRADING, JointSubmodel, _cut_equilibrium_error, _driven_by_shell, _holes_in, _mesh_pieces,
+                       _nodal_von_mises, _region_system, corner_sector, segment_distance, submodel_sizes)
 
 __all__ = ["box_joint_submodel", "box_holes"]
 
@@ -123,7 +123,7 @@ def _with_edge_pairs(mid, pieces: PolyMesh):
 
 def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=None, radius: float | None = None,
                        mesh_size: float | None = None, band: float | None = None,
-                       arc_step_deg: float = 10.0) -> JointSubmodel:
+                       arc_step_deg: float = 10.0, hole_grading: float = HOLE_GRADING) -> JointSubmodel:
     """Solve the displacement-driven solid sub-model of the walls and panels around one joint (module docstring).
 
     Parameters
@@ -139,7 +139,7 @@ def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=N
         default self-weight.
     holes : dict, optional
         Holes to model (:func:`box_holes`): centre, diameter, part (the structure's face).
-    radius, mesh_size, band, arc_step_deg
+    radius, mesh_size, band, arc_step_deg, hole_grading
         As for :func:`hexfem.fem.submodel.joint_submodel` (the radius also the length of the
         wall pieces along their edges).
     """
@@ -171,13 +171,7 @@ def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=N
     pieces, src, cuts, b = _pieces(boxes, v, R, np.radians(arc_step_deg))
     thick = st.thickness[src]
     kind = st.kind[src]
-    t_max = float(thick.max())
-    h = min(3.0 * t_max, R / 6.0) if mesh_size is None else float(mesh_size)
-    if not (np.isfinite(h) and h > 0):
-        raise InputError(f"mesh_size={mesh_size!r} must be a positive length in m")
-    band = max(2.0 * t_max, 2.0 * h) if band is None else float(band)
-    if not (0 <= band < R):
-        raise InputError(f"band={band!r} must be between 0 and the radius {R:.4g} m")
+    h, band, grading = submodel_sizes(thick, R, mesh_size=mesh_size, band=band, hole_grading=hole_grading)
     centre = st.mesh.vertices[v]
     hc, hr, hf = _holes_in(holes, pieces, src, st, centre, R, band)
     hole_kind = []
@@ -185,7 +179,7 @@ def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=N
         allc = np.asarray(holes["center"], float)
         for c in hc:  # the kind of each modelled hole (its centre was moved onto the mid-plane)
             hole_kind.append(str(np.asarray(holes["kind"])[int(np.argmin(np.linalg.norm(allc - c, axis=1)))]))
-    mid = _with_edge_pairs(_mesh_pieces(pieces, mesh_size=h, holes=(hc, hr, hf)), pieces)
+    mid = _with_edge_pairs(_mesh_pieces(pieces, mesh_size=h, holes=(hc, hr, hf), hole_grading=grading), pieces)
     junctions = None
     if junction_edges(pieces, kind):
         mid, junctions = split_junctions(mid, pieces, kind)
@@ -227,7 +221,7 @@ def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=N
     axis = np.array([[centre, st.mesh.vertices[b]]])
     inner = segment_distance(proj, axis) <= R - band
     node_kind = np.full(sb.N, -1)
-    node_kind[sb.element_dofs.ravel()] = np.repeat(kind[solid.tet_part], sb.element_dofs.shape[0])
+    node_kind[sb.element_dofs] = kind[solid.tet_part][None, :]  # element_dofs is (10, elements)
     from .adapt import von_mises_nodal
 
     gvm = von_mises_nodal(global_result)
@@ -265,6 +259,7 @@ def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=N
                 "the global shell's displacement and rotation prescribed on the cut, own loads inside",
         "contains": contains,
         "vertex": v, "centre_m": centre.tolist(), "radius_m": R, "band_m": band, "mesh_size_m": h,
+        "hole_grading": grading,
         "faces": [int(x) for x in src], "panels": n_pan, "walls": n_wall,
         "holes": int(len(hc)), "holes_by_kind": kinds, "hole_diameters_m": (2 * hr).tolist(),
         "tied_nodes": int(tied.sum()), "dofs": res.dofs, "prescribed_nodes": int((on_cut & ~tied).sum()),

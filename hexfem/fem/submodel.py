@@ -31,7 +31,15 @@ from ..gmsh_session import gmsh_session
 from .problem import Loads, Structure
 from .results import FemResult
 
-__all__ = ["JointSubmodel", "joint_submodel", "critical_joint", "shell_field_at"]
+__all__ = ["JointSubmodel", "joint_submodel", "critical_joint", "shell_field_at", "submodel_sizes"]
+
+#: Growth of the sub-models' element size away from a hole's rim (m per m). The hole's stress
+#: peak then converges with the mesh size: on the cantilever's box joint (bench/
+#: study_submodel_mesh.py, h from 50 to 9 mm) within 2.1 % of the mean of three 6 mm runs (which
+#: spread 2.3 %), at 2.2x the DOFs of the ungraded default; 0.3 within 3.1 % at 3.9x, 1.0 not
+#: (-8.8 % to +7.8 %), and without grading gmsh's sizes between a 0.8 mm rim and the pieces'
+#: corners leave the ligament to a wall's edge one element or none (-11.7 % to +7.8 %).
+HOLE_GRADING = 0.5
 
 log = logging.getLogger("hexfem")
 
@@ -200,8 +208,13 @@ def arc_polygon(verts: list, c: int, p1: int, p2: int, angle: float, normal, rad
     return ids, [(P[ids[j]], P[ids[j + 1]]) for j in range(1, len(ids) - 1)]
 
 
-def _mesh_pieces(pieces: PolyMesh, *, mesh_size: float, holes):
-    """gmsh triangles of the pieces' mid-surfaces (with circular holes) as a MidSurface."""
+def _mesh_pieces(pieces: PolyMesh, *, mesh_size: float, holes, hole_grading: float = HOLE_GRADING):
+    """gmsh triangles of the pieces' mid-surfaces (with circular holes) as a MidSurface.
+
+    Each hole has 16 segments around; with ``hole_grading`` > 0 the element size grows from
+    the holes' rims by that much per metre of distance up to ``mesh_size`` (a gmsh distance /
+    threshold field), else gmsh interpolates the sizes between the rims and the pieces' corners.
+    """
     from .solid_mesh import MidSurface, gmsh_triangles
 
     hole_c, hole_r, hole_f = holes
@@ -245,6 +258,20 @@ def _mesh_pieces(pieces: PolyMesh, *, mesh_size: float, holes):
                 ltag += 1
             geo.addPlaneSurface(loops, f + 1)
         geo.synchronize()
+        rims = [a for f in range(pieces.n_faces) for arcs in loops_of[f] for a in arcs]
+        if hole_grading > 0 and rims:
+            lc_min = float(min(mesh_size, np.pi / 8 * float(np.min(hole_r))))
+            field = gmsh.model.mesh.field
+            dist = field.add("Distance")
+            field.setNumbers(dist, "CurvesList", rims)
+            field.setNumber(dist, "Sampling", 40)
+            grade = field.add("Threshold")
+            field.setNumber(grade, "InField", dist)
+            field.setNumber(grade, "SizeMin", lc_min)
+            field.setNumber(grade, "SizeMax", mesh_size)
+            field.setNumber(grade, "DistMin", 0.0)
+            field.setNumber(grade, "DistMax", (mesh_size - lc_min) / hole_grading)
+            field.setAsBackgroundMesh(grade)
         gmsh.option.setNumber("Mesh.MeshSizeMax", mesh_size)
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
         gmsh.option.setNumber("Mesh.Algorithm", 6)
@@ -363,6 +390,7 @@ def joint_submodel(
     holes=None,
     band: float | None = None,
     arc_step_deg: float = 10.0,
+    hole_grading: float = HOLE_GRADING,
 ) -> JointSubmodel:
     """Solve a displacement-driven TetP2 sub-model of the region around one vertex.
 
@@ -392,6 +420,8 @@ def joint_submodel(
         a thickness, spread by the mesh over about an element).
     arc_step_deg : float
         Angle between the straight segments approximating the cut circle.
+    hole_grading : float
+        Growth of the element size away from the holes' rims (:data:`HOLE_GRADING`; 0: none).
 
     Returns
     -------
@@ -416,20 +446,15 @@ def joint_submodel(
     if not (np.isfinite(R) and R > 0):
         raise InputError(f"radius={radius!r} must be a positive length in m")
     faces_at = [f for f in range(mesh.n_faces) if v in mesh.faces[f]]
-    t_max = float(max(structure.thickness[f] for f in faces_at))
-    h = min(3.0 * t_max, R / 6.0) if mesh_size is None else float(mesh_size)
-    if not (np.isfinite(h) and h > 0):
-        raise InputError(f"mesh_size={mesh_size!r} must be a positive length in m")
-    band = max(2.0 * t_max, 2.0 * h) if band is None else float(band)
-    if not (0 <= band < R):
-        raise InputError(f"band={band!r} must be between 0 and the radius {R:.4g} m")
+    h, band, grading = submodel_sizes(structure.thickness[faces_at], R, mesh_size=mesh_size, band=band,
+                                      hole_grading=hole_grading)
 
     timings = {}
     t0 = time.perf_counter()
     pieces, src, arcs = _sector_pieces(mesh, v, R, np.radians(arc_step_deg))
     centre = mesh.vertices[v]
     hc, hr, hf = _holes_in(holes, pieces, src, structure, centre, R, band)
-    mid = _mesh_pieces(pieces, mesh_size=h, holes=(hc, hr, hf))
+    mid = _mesh_pieces(pieces, mesh_size=h, holes=(hc, hr, hf), hole_grading=grading)
     thick = structure.thickness[src]
     solid = extrude_mid_surface(mid, pieces.face_normals, thick, layers=1)
     tm = MeshTet(np.ascontiguousarray(solid.points.T), np.ascontiguousarray(solid.tets.T))
@@ -496,6 +521,7 @@ def joint_submodel(
         "radius_m": R,
         "band_m": band,
         "mesh_size_m": h,
+        "hole_grading": grading,
         "faces": [int(x) for x in src],
         "holes": int(len(hc)),
         "hole_diameters_m": (2 * hr).tolist(),
@@ -512,6 +538,30 @@ def joint_submodel(
     log.info("joint sub-model at vertex %d: R = %.3g m, %d DOFs, %d holes, max von Mises %.4g Pa (global %.4g Pa)",
              v, R, res.dofs, len(hc), sub_max, glob_max)
     return JointSubmodel(vertex=v, centre=centre.copy(), radius=R, band=band, result=res, summary=summary)
+
+
+def submodel_sizes(thickness, radius: float, *, mesh_size: float | None = None, band: float | None = None,
+                   hole_grading: float = HOLE_GRADING) -> tuple[float, float, float]:
+    """The mesh size h, the band and the hole grading of a joint sub-model of radius R whose parts
+    are ``thickness`` thick [m].
+
+    Defaults: h = min(3 t_max, R / 6) with t_max the thickest part, and a band of
+    max(2 t_max, 2 h) along the cut (the shell kinematics prescribed there disturb the solid
+    over about a thickness, spread by the mesh over about an element). Why the thickest part:
+    the convergence study of README "Joint sub-model of panel boxes" (the region's largest
+    stress within 1.1 % from h = 50 mm to 9 mm at a fixed band). Given values are checked.
+    """
+    t_max = float(np.max(np.asarray(thickness, float)))
+    h = min(3.0 * t_max, radius / 6.0) if mesh_size is None else float(mesh_size)
+    if not (np.isfinite(h) and h > 0):
+        raise InputError(f"mesh_size={mesh_size!r} must be a positive length in m")
+    band = max(2.0 * t_max, 2.0 * h) if band is None else float(band)
+    if not (0 <= band < radius):
+        raise InputError(f"band={band!r} must be between 0 and the radius {radius:.4g} m")
+    grading = float(hole_grading)
+    if not (np.isfinite(grading) and grading >= 0):
+        raise InputError(f"hole_grading={hole_grading!r} must be a growth rate >= 0 (0: no grading)")
+    return h, band, grading
 
 
 def _cut_equilibrium_error(reactions: np.ndarray, applied: np.ndarray) -> float:
