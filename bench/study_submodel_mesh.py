@@ -12,7 +12,7 @@ percent), DOFs, CPU time. The candidates for the default: 3 t_max (capped at R /
 50 mm), 3 t_min (36 mm), 2 t_min (24 mm).
 
 Writes bench/results/submodel_mesh.json. Run: ``.venv/bin/python bench/study_submodel_mesh.py``
-(about 6 CPU minutes).
+(about 8 CPU minutes).
 """
 
 from __future__ import annotations

@@ -356,7 +356,7 @@ def test_box_submodel_default_mesh_against_a_finer_one(cantilever):
     # the default sub-model (50 mm: min(3 t_max, R / 6), the holes' mesh graded) against one at a
     # quarter of its mesh size reading the same region (the default's band): the region's largest
     # stress, here at a pilot hole 9 mm above the wall's free bottom edge, within 4 %: the graded
-    # series from 50 to 9 mm lies within 2.1 % of the mean of three 6 mm runs, which themselves
+    # series from 50 to 9 mm lies within 2.2 % of the mean of four 6 mm runs, which themselves
     # spread 2.3 % (bench/study_submodel_mesh.py, band fixed). Measured here +1.3 %; without the
     # grading -5.3 % (this test fails with hole_grading=0)
     from hexfem.fem.boxsubmodel import box_holes, box_joint_submodel

@@ -35,10 +35,10 @@ __all__ = ["JointSubmodel", "joint_submodel", "critical_joint", "shell_field_at"
 
 #: Growth of the sub-models' element size away from a hole's rim (m per m). The hole's stress
 #: peak then converges with the mesh size: on the cantilever's box joint (bench/
-#: study_submodel_mesh.py, h from 50 to 9 mm) within 2.1 % of the mean of three 6 mm runs (which
-#: spread 2.3 %), at 2.2x the DOFs of the ungraded default; 0.3 within 3.1 % at 3.9x, 1.0 not
-#: (-8.8 % to +7.8 %), and without grading gmsh's sizes between a 0.8 mm rim and the pieces'
-#: corners leave the ligament to a wall's edge one element or none (-11.7 % to +7.8 %).
+#: study_submodel_mesh.py, h from 50 to 9 mm) within 2.2 % of the mean of four 6 mm runs (which
+#: spread 2.3 %), at 2.2x the DOFs of the ungraded default; 0.3 within 3.2 % at 3.9x, 1.0 not
+#: (-8.9 % to +7.7 %), and without grading gmsh's sizes between a 0.8 mm rim and the pieces'
+#: corners leave the ligament to a wall's edge one element or none (-11.7 % to +7.7 %).
 HOLE_GRADING = 0.5
 
 log = logging.getLogger("hexfem")
