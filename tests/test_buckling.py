@@ -203,3 +203,29 @@ def test_a_combination_proven_above_the_lowest_is_not_solved(right_order):
     else:
         assert out["c2"].load_factors[0] == pytest.approx(2 * lam1, rel=1e-8)
         assert len(out["c1"].info["shifts_refused"]) == 2
+
+
+def test_chained_shift_from_another_combinations_mode():
+    # c2 = 0.5 c1 and c3 = 2 c1: by linearity lambda(c2) = 2 lambda(c1), lambda(c3) = lambda(c1) / 2,
+    # and c1's mode is theirs, so its Rayleigh quotient under c2 / c3 is their lambda_1 exactly
+    # (to the solve's accuracy): each is shifted to 0.9 of it, started from that mode, and finds
+    # the load factors the solve about 0 finds, in no more solves; [TG] 9.2 (k = 4) for c1
+    st, sup, ls1, surf, N_cr = _ss_square()
+    case = ls1.cases[0]
+    ls = LoadSet((case,), tuple(Combination(n, "uls", (("p", a),)) for n, a in (("c1", 1.0), ("c2", 0.5), ("c3", 2.0))))
+    plain = solve_load_set(st, sup, ls, surface=surf, buckling_modes=1).buckling
+    chained = solve_load_set(st, sup, ls, surface=surf, buckling_modes=1, buckling_chain=0.9).buckling
+    lam1 = plain["c1"].load_factors[0]
+    assert lam1 == pytest.approx(N_cr, rel=0.02)
+    for name, ratio in (("c1", 1.0), ("c2", 2.0), ("c3", 0.5)):
+        np.testing.assert_allclose(chained[name].load_factors, plain[name].load_factors, rtol=1e-8)
+        assert chained[name].load_factors[0] == pytest.approx(ratio * lam1, rel=1e-8)
+    assert "shift" not in chained["c1"].info  # the first: about 0
+    for name, ratio in (("c2", 2.0), ("c3", 0.5)):
+        assert chained[name].info["shift_from_rayleigh_quotient"] == pytest.approx(ratio * lam1, rel=1e-6)
+        assert chained[name].info["shift"] == pytest.approx(0.9 * ratio * lam1, rel=1e-6)
+        assert chained[name].iterations <= plain[name].iterations  # 21 each here (ncv); fewer at scale (bench)
+    from hexfem.errors import InputError
+
+    with pytest.raises(InputError, match="start_shift=1.5 must be a share in"):
+        solve_load_set(st, sup, ls, surface=surf, buckling_modes=1, buckling_chain=1.5)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -12,6 +13,7 @@ from ..errors import InputError
 from ..validation import positive
 from .problem import Loads, Structure, Support
 from .design import BUCKLING_LIMIT
+from .kept import keep_last_model
 from .reactions import group_reactions, support_distance, support_groups
 from .results import FemResult
 
@@ -181,44 +183,47 @@ def analyze(
         driver = driver_combination(load_set, structure)
         loads = load_set.resolve(driver, structure)
         analysed = driver.name
-    targeted = None
-    if tol is None:
-        res = _run_model(model, structure, supports, loads, mesh_size=mesh_size, order=order, solver=solver,
-                         layers=layers)
-    else:
-        from .accuracy.sequence import targeted_analysis
+    # with a load set the cases are solved on the analysed mesh: its model (assembly and factorisation)
+    # is kept from the last solve for them (hexfem.fem.kept)
+    with keep_last_model() if (load_set is not None or buckling_modes) else nullcontext():
+        targeted = None
+        if tol is None:
+            res = _run_model(model, structure, supports, loads, mesh_size=mesh_size, order=order, solver=solver,
+                             layers=layers)
+        else:
+            from .accuracy.sequence import targeted_analysis
 
-        targeted = targeted_analysis(
-            structure, supports, loads, tol=tol, stress_tol=stress_tol, model=model,
-            order=order if model == "solid" else None, refine=refine, mesh_size=mesh_size,
-            singular_radius=singular_radius, max_dofs=max_dofs, solver=solver,
-        )
-        res = targeted.result
-        mesh_size = targeted.chosen["mesh_size_m"]
+            targeted = targeted_analysis(
+                structure, supports, loads, tol=tol, stress_tol=stress_tol, model=model,
+                order=order if model == "solid" else None, refine=refine, mesh_size=mesh_size,
+                singular_radius=singular_radius, max_dofs=max_dofs, solver=solver,
+            )
+            res = targeted.result
+            mesh_size = targeted.chosen["mesh_size_m"]
 
-    dist = support_distance(res.points, supports)
-    span_m = 2.0 * float(dist.max()) if span is None else _positive("span", span)
-    limit = span_m / ratio
-    defl = res.max_displacement
-    vertical = float(np.max(np.abs(res.displacement[:, 2]))) if len(res.points) else 0.0
-    at = int(np.argmax(np.linalg.norm(res.displacement, axis=1))) if len(res.points) else 0
-    probe_rows = []
-    if len(probes):
-        nodes, disp = res.displacement_at(probes)
-        for p, n, d in zip(probes, nodes, disp):
-            probe_rows.append({
-                "point_m": p.tolist(),
-                "node_m": n.tolist(),
-                "distance_m": float(np.linalg.norm(n - p)),
-                "displacement_m": d.tolist(),
-                "displacement_magnitude_m": float(np.linalg.norm(d)),
-            })
-    summary = res.summary()
-    summary["reactions"] = result_reactions(res, supports, structure.mesh)
-    design, multi = _design(structure, supports, loads, res, targeted, load_set=load_set,
-                            buckling_modes=buckling_modes, buckling_combinations=buckling_combinations,
-                            buckling_limit=buckling_limit, singular_radius=singular_radius, limit=limit,
-                            solver=solver)
+        dist = support_distance(res.points, supports)
+        span_m = 2.0 * float(dist.max()) if span is None else _positive("span", span)
+        limit = span_m / ratio
+        defl = res.max_displacement
+        vertical = float(np.max(np.abs(res.displacement[:, 2]))) if len(res.points) else 0.0
+        at = int(np.argmax(np.linalg.norm(res.displacement, axis=1))) if len(res.points) else 0
+        probe_rows = []
+        if len(probes):
+            nodes, disp = res.displacement_at(probes)
+            for p, n, d in zip(probes, nodes, disp):
+                probe_rows.append({
+                    "point_m": p.tolist(),
+                    "node_m": n.tolist(),
+                    "distance_m": float(np.linalg.norm(n - p)),
+                    "displacement_m": d.tolist(),
+                    "displacement_magnitude_m": float(np.linalg.norm(d)),
+                })
+        summary = res.summary()
+        summary["reactions"] = result_reactions(res, supports, structure.mesh)
+        design, multi = _design(structure, supports, loads, res, targeted, load_set=load_set,
+                                buckling_modes=buckling_modes, buckling_combinations=buckling_combinations,
+                                buckling_limit=buckling_limit, singular_radius=singular_radius, limit=limit,
+                                solver=solver)
     if design.pop("fields", None):
         res = design.pop("result")
     eq = summary["equilibrium_error"]

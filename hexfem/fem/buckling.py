@@ -89,6 +89,9 @@ class BucklingResult:
     time_s: float
     asked: int = 0
     info: dict = field(default_factory=dict)
+    #: (free DOFs, k) the eigenvectors on the free DOFs (rotations included): a start vector and a
+    #: Rayleigh-quotient shift for another combination (:func:`linear_buckling` ``start_shift``).
+    vectors: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def governing(self) -> float:
@@ -152,7 +155,7 @@ def geometric_stiffness(op, u: np.ndarray) -> sp.csr_matrix:
 
 def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, name: str = "",
                     tol: float = 1e-8, maxiter: int | None = None, shift: float | None = None,
-                    v0: np.ndarray | None = None) -> BucklingResult:
+                    v0: np.ndarray | None = None, start_shift: float | None = None) -> BucklingResult:
     """The ``k`` smallest positive buckling load factors of the state ``u``.
 
     Parameters
@@ -174,6 +177,14 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
         shifts there (module notes); None or 0: about 0 with ``factor``.
     v0 : (free DOFs,), optional
         Lanczos start vector (e.g. a coarser mesh's mode); default random (seed 0).
+    start_shift : float, optional
+        Without ``shift``, with ``v0`` (one vector or (free DOFs, m) candidates, e.g. other
+        combinations' modes on the same mesh): start from the candidate of smallest positive
+        Rayleigh quotient rho = v0^T K v0 / (-v0^T K_G v0), an upper bound of lambda_1 (the
+        smallest positive load factor minimises the quotient), and shift to this share of rho;
+        a share at or above lambda_1 / rho costs a refused factorisation and a halved shift,
+        never a wrong factor. Nothing is shifted when no candidate is compressed
+        (-v0^T K_G v0 <= 0).
 
     Raises
     ------
@@ -195,6 +206,15 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
     if gnorm == 0.0:
         return BucklingResult(name, np.zeros(0), np.zeros((0, op.n_nodes, 3)), np.zeros(0), True, 0, 0.0, k,
                               {"note": "no membrane force: nothing can buckle"})
+    started = v0 is not None
+    rho = None
+    if started and start_shift is not None and not shift:
+        if not (np.isfinite(start_shift) and 0 < start_shift < 1):
+            raise InputError(f"buckling start_shift={start_shift!r} must be a share in (0, 1) of the start vector's "
+                             "Rayleigh quotient")
+        v0, rho = _best_start(K, KG, np.asarray(v0, dtype=float).reshape(n, -1) if np.size(v0) % n == 0 else v0)
+        if rho is not None:
+            shift = start_shift * rho
     if v0 is None:
         v0 = np.random.default_rng(0).standard_normal(n)
     v0 = np.asarray(v0, dtype=float)
@@ -206,6 +226,8 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
         shifted = _shifted(K, KG, factor, float(shift), k=k, name=name, tol=tol, maxiter=maxiter, v0=v0)
         if shifted is not None:
             lam, phi, iterations, info = shifted
+            if rho is not None:
+                info["shift_from_rayleigh_quotient"] = rho
             return _finish(op, K, KG, free, lam, phi, iterations, t0, k, name, info)
     start = factor.solves
     Minv = LinearOperator((n, n), matvec=factor.solve, dtype=float)
@@ -252,6 +274,22 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
         "lower_bound": bound,
         "notes": notes,
     })
+
+
+def _best_start(K, KG, V):
+    """(v, rho): of the columns of V the one of smallest positive Rayleigh quotient
+    rho = v^T K v / (-v^T K_G v) (an upper bound of lambda_1), or (V's first column, None) when
+    none is compressed."""
+    if V.ndim != 2 or V.shape[0] != K.shape[0]:
+        return V, None  # the shape check of the start vector follows
+    compression = -np.einsum("ij,ij->j", V, KG @ V)
+    energy = np.einsum("ij,ij->j", V, K @ V)
+    ok = compression > 0
+    if not ok.any():
+        return V[:, 0], None
+    rho = np.where(ok, energy / np.where(ok, compression, 1.0), np.inf)
+    j = int(np.argmin(rho))
+    return V[:, j], float(rho[j])
 
 
 def certify_above(op, u: np.ndarray, free: np.ndarray, factor, bound: float, *, k: int = 1,
@@ -367,4 +405,4 @@ def _finish(op, K, KG, free, lam, phi, iterations, t0, k, name, info) -> Bucklin
     log.info("buckling %s: load factors %s (%d solves%s, %.2f s)", name,
              ", ".join(f"{v:.4g}" for v in lam), iterations,
              f" about {info['shift']:.4g}" if info.get("shift") else "", elapsed)
-    return BucklingResult(name, lam, modes, res, True, iterations, elapsed, k, info)
+    return BucklingResult(name, lam, modes, res, True, iterations, elapsed, k, info, phi)

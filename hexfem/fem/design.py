@@ -24,7 +24,7 @@ from .loading import LoadCase, from_loads
 from .problem import Loads
 from .reactions import group_reactions, support_groups
 
-__all__ = ["BUCKLING_LIMIT", "SCREEN_MARGIN", "SCREEN_SHIFT", "check_load_set", "single_load_set", "driver_combination",
+__all__ = ["BUCKLING_LIMIT", "SCREEN_MARGIN", "SCREEN_SHIFT", "SCREEN_CHAIN", "check_load_set", "single_load_set", "driver_combination",
            "design_fields_of"]
 
 log = logging.getLogger("hexfem")
@@ -46,6 +46,14 @@ SCREEN_MARGIN = 0.10
 #: 0.98, 0.89, 0.89). A shift above lambda_1 costs one refused factorisation, never a wrong
 #: factor (:mod:`hexfem.fem.buckling`: the shifted matrix must be positive definite).
 SCREEN_SHIFT = 0.8
+#: The screen solves its first ULS combination about 0 and each next one shifted to this share of
+#: the smallest Rayleigh quotient under it of the modes found before (an upper bound of its
+#: lambda_1), started from that mode (:func:`hexfem.fem.multiload.solve_load_set`
+#: ``buckling_chain``): the same load factors in fewer solves. On the default pavilion's screen
+#: (37k DOFs) the quotient of a neighbouring combination's mode lay 0.13-0.27 % above lambda_1
+#: (wind270 G favourable from wind270: 290.906 / 290.518), of a distant one 80 % above (wind90
+#: from ULS G: 583.7 / 324.8; 0.9 of it was refused once and halved).
+SCREEN_CHAIN = 0.9
 
 
 def _as_case(loads, name: str = "loads") -> LoadCase:
@@ -92,7 +100,8 @@ def _screen(structure, supports, load_set, *, mesh_size):
     from .multiload import solve_load_set
 
     surface = mesh_parts(structure.mesh, mesh_size=mesh_size)
-    out = solve_load_set(structure, supports, load_set, surface=surface, solver="splu", buckling_modes=1)
+    out = solve_load_set(structure, supports, load_set, surface=surface, solver="splu", buckling_modes=1,
+                         buckling_chain=SCREEN_CHAIN)
     # a shift and a start for the analysed mesh where a positive load factor was found
     estimates = {n: (SCREEN_SHIFT * b.governing, surface.nodes, b.modes[0])
                  for n, b in out.buckling.items() if len(b.load_factors)}

@@ -74,10 +74,16 @@ def line_mass_weights(points: np.ndarray, segments: np.ndarray, *, tol: float) -
 
 
 def line_mass_forces(points: np.ndarray, segments: np.ndarray, kg: np.ndarray, gravity, *,
-                     tol: float) -> np.ndarray:
-    """(P, 3) nodal forces in N of masses ``kg`` (k,) spread along ``segments`` under ``gravity``."""
+                     tol: float, weights: list | None = None) -> np.ndarray:
+    """(P, 3) nodal forces in N of masses ``kg`` (k,) spread along ``segments`` under ``gravity``.
+
+    ``weights``: :func:`line_mass_weights` of these points and segments when already at hand
+    (a model solving several load cases finds them once).
+    """
     f = np.zeros((len(points), 3))
     g = np.asarray(gravity, dtype=float)
-    for (ids, share), m in zip(line_mass_weights(points, segments, tol=tol), np.asarray(kg, float)):
+    if weights is None:
+        weights = line_mass_weights(points, segments, tol=tol)
+    for (ids, share), m in zip(weights, np.asarray(kg, float)):
         np.add.at(f, ids, (m * share)[:, None] * g[None, :])
     return f

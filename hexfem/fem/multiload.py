@@ -22,6 +22,7 @@ from .problem import Structure, Support
 from .results import FemResult
 from ..linalg import BACKWARD_LIMIT
 from .solve import LinearSolve, available_solvers, check_rigid_modes
+from . import kept
 
 __all__ = ["Factor", "factorize", "LoadSetResult", "solve_load_set", "surface_of", "SPLU_MANY_SOLVES"]
 
@@ -72,6 +73,17 @@ class Factor:
         self.name = choice
         self.n = K.shape[0]
         self.solves = 0
+
+    @classmethod
+    def adopt(cls, factorization, *, name: str) -> "Factor":
+        """A Factor of a factorisation made elsewhere (:mod:`hexfem.fem.kept`: the last shell solve's), now owned."""
+        self = cls.__new__(cls)
+        self._factor = factorization
+        self.time_s = 0.0
+        self.name = name
+        self.n = int(factorization.n)
+        self.solves = 0
+        return self
 
     @property
     def negative(self) -> int:
@@ -198,6 +210,7 @@ def solve_load_set(
     buckling_modes: int = 0,
     buckling_combinations=None,
     buckling_estimates: dict | None = None,
+    buckling_chain: float | None = None,
     shear_factor: float = 5.0 / 6.0,
     drilling: float = 1e-2,
 ) -> LoadSetResult:
@@ -225,6 +238,11 @@ def solve_load_set(
         is first tested for a load factor below the smallest found so far
         (:func:`hexfem.fem.buckling.certify_above`: one factorisation); when it has none it is
         not solved (its result has no load factors and that bound as ``lower_bound``).
+    buckling_chain : float, optional
+        Without an estimate for a combination: start it from the mode found on this mesh (of the
+        combinations before it) of smallest Rayleigh quotient under it, an upper bound of its
+        lambda_1, and shift to this share of that quotient (:func:`hexfem.fem.buckling.linear_buckling`
+        ``start_shift``): the same load factors in fewer solves than about 0.
 
     Returns
     -------
@@ -246,16 +264,24 @@ def solve_load_set(
     scale = float(np.max(hi - lo)) or 1.0
     fixed = support_mask(nodes, supports, scale=scale)
     check_rigid_modes(nodes, surface.elements, fixed)
+    free = ~fixed.ravel()
+    if solver == "auto" and buckling_modes and int(free.sum()) < SPLU_MANY_SOLVES and "splu" in available_solvers():
+        solver = "splu"
     t0 = time.perf_counter()
-    op = shell_operator(structure, surface, shear_factor=shear_factor, drilling=drilling)
+    # the model the last shell solve of this mesh kept (the accuracy sequence's chosen mesh), else a new one
+    taken = kept.take(structure, surface, fixed, shear_factor=shear_factor, drilling=drilling, solver=solver)
+    if taken is None:
+        op = shell_operator(structure, surface, shear_factor=shear_factor, drilling=drilling)
+    else:
+        op = taken[0]
     cases = load_set.cases
     F = np.column_stack([op.load_vector(c) for c in cases])  # (ndof, cases)
     timings["assemble"] = time.perf_counter() - t0
-    free = ~fixed.ravel()
     Kff = op.K[free][:, free].tocsr()
-    if solver == "auto" and buckling_modes and Kff.shape[0] < SPLU_MANY_SOLVES and "splu" in available_solvers():
-        solver = "splu"
-    factor = factorize(Kff, solver=solver)
+    if taken is None:
+        factor = factorize(Kff, solver=solver)
+    else:
+        factor = Factor.adopt(taken[1], name=taken[1].method)
     timings["factorize"] = factor.time_s
     try:
         t0 = time.perf_counter()
@@ -294,6 +320,7 @@ def solve_load_set(
             names = [c.name for c in load_set.combinations]
             tb = time.perf_counter()
             lowest = None  # the smallest load factor solved so far
+            previous = []  # the modes found (free DOFs): the next one's start candidates with buckling_chain
             if buckling_estimates:  # the lowest estimate first: the others may be proven above it
                 wanted = sorted(wanted, key=lambda n: buckling_estimates[n][0] if n in buckling_estimates else np.inf)
             for name in wanted:
@@ -303,15 +330,18 @@ def solve_load_set(
                     if proven is not None:
                         buckling[name] = proven
                         continue
-                shift, v0 = None, None
+                shift, v0, share = None, None, None
                 if buckling_estimates and name in buckling_estimates:
                     shift, points, mode = buckling_estimates[name]
                     if mode is not None:
                         v0 = _start_vector(nodes, points, mode, free)
+                elif buckling_chain and previous:
+                    v0, share = np.column_stack(previous), float(buckling_chain)
                 buckling[name] = linear_buckling(op, u, free, factor, k=int(buckling_modes), name=name, shift=shift,
-                                                 v0=v0)
+                                                 v0=v0, start_shift=share)
                 if len(buckling[name].load_factors):
                     lowest = min(lowest or np.inf, float(buckling[name].load_factors[0]))
+                    previous.append(buckling[name].vectors[:, 0])
             timings["buckling"] = time.perf_counter() - tb
         solves = factor.solves
     finally:
@@ -324,7 +354,8 @@ def solve_load_set(
     results = {}
     info = {"name": factor.name, "factorizations": 1, "rhs": len(cases), "solves": solves,
             "backward_error": worst, "residuals": dict(zip(load_set.case_names, map(float, rel))),
-            "refinement_steps": dict(zip(load_set.case_names, map(int, steps))), "free_dofs": int(free.sum())}
+            "refinement_steps": dict(zip(load_set.case_names, map(int, steps))), "free_dofs": int(free.sum()),
+            "reused_model": taken is not None}
     for j, comb in enumerate(load_set.combinations):
         a = A[:, j]
         u = U @ a

@@ -32,7 +32,7 @@ import scipy.sparse as sp
 
 from ..errors import GeometryWarning, InputError
 from .meshing import SurfaceMesh, mesh_parts, part_frames, point_load_nodes
-from .lumped import line_mass_forces, line_mass_gravity
+from .lumped import line_mass_forces, line_mass_gravity, line_mass_weights
 from .recovery import patch_recovery
 from .problem import Loads, Structure, Support
 from .results import FemResult
@@ -307,6 +307,7 @@ class ShellOperator:
         self.n_nodes = surface.n_nodes
         self.shear_factor = shear_factor
         self.drilling = drilling
+        self._line_weights = None  # nodes and shares of the structure's line masses, found once
         t0 = time.perf_counter()
         self.K, self.alpha, self.nint = self._assemble()
         self.assemble_time = time.perf_counter() - t0
@@ -476,7 +477,10 @@ class ShellOperator:
             return np.zeros((self.n_nodes, 3))
         lo, hi = st.mesh.bounding_box
         tol = 1e-6 * (float(np.max(hi - lo)) or 1.0)
-        return line_mass_forces(self.surface.nodes, st.line_mass_segments, st.line_mass_kg, g, tol=tol)
+        if self._line_weights is None:  # the nodes on every line mass: the same for every load case
+            self._line_weights = line_mass_weights(self.surface.nodes, st.line_mass_segments, tol=tol)
+        return line_mass_forces(self.surface.nodes, st.line_mass_segments, st.line_mass_kg, g, tol=tol,
+                                weights=self._line_weights)
 
     def applied_total(self, loads) -> np.ndarray:
         """(3,) total applied force in N from the structure's geometry (not from the mesh)."""
@@ -698,7 +702,12 @@ def solve_shell(
         full[free] = x
         return ff - op.internal_force(full)[free]
 
-    lin = solve_spd(Kff, ff, solver=solver, near_nullspace=B, residual=residual)
+    from . import kept
+
+    keep = kept.keeping() and solver != "cg-amg"  # a direct solve's factorisation, for more load cases
+    lin = solve_spd(Kff, ff, solver=solver, near_nullspace=B, residual=residual, keep=keep)
+    if lin.factor is not None:
+        kept.offer(structure, surface, fixed, op, lin.factor, solver=lin.solver)
     u = np.zeros(op.ndof)
     u[free] = lin.x
     timings["solve"] = time.perf_counter() - t0

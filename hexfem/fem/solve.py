@@ -66,6 +66,9 @@ class LinearSolve:
     converged: bool
     time_s: float
     info: dict = field(default_factory=dict)
+    #: The factorisation of K, open, when the solve was asked to keep it (``solve_spd(keep=True)``);
+    #: its owner closes it.
+    factor: object = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         out = {
@@ -101,6 +104,7 @@ def solve_spd(
     rtol: float = 1e-10,
     maxiter: int = 2000,
     residual=None,
+    keep: bool = False,
 ) -> LinearSolve:
     """Solve K x = f for a sparse symmetric positive-definite K.
 
@@ -120,6 +124,9 @@ def solve_spd(
         element by element with the rigid-body part of every element's displacement taken
         out, so that large stiffness terms do not cancel); used by the iterative refinement
         of the direct solvers.
+    keep : bool
+        Direct solvers: return the factorisation of K open in ``LinearSolve.factor`` (for more
+        right-hand sides; the caller closes it), else it is freed.
 
     Raises
     ------
@@ -175,8 +182,13 @@ def solve_spd(
                 "resolves; reduce the contrast (e.g. model the stiff part as a support)"
             )
         raise SingularSystemError(msg) from None
-    with factor:  # iterative refinement with the factorisation at hand (cheap)
+    try:  # iterative refinement with the factorisation at hand (cheap)
         ref = linalg.solve_refined(factor, K, f, residual=residual, check=False)
+    except BaseException:
+        factor.close()
+        raise
+    if not keep:
+        factor.close()
     x, res, back, steps = ref.x, ref.relative_residual, ref.backward_error, ref.steps
     dt = time.perf_counter() - t0
     absK = abs(K)
@@ -191,11 +203,12 @@ def solve_spd(
         amplification = scaled = np.inf
     info = {"backward_error": back, "amplification": amplification, "amplification_scaled": scaled}
     if not linalg.backward_ok(back) or scaled > AMPLIFICATION_LIMIT:
+        factor.close()
         raise SingularSystemError(
             f"the stiffness matrix is singular to working precision ({choice}: Jacobi-scaled "
             f"|K| |x| / |f| = {scaled:.3g}, backward error {back:.3g}): {MECHANISM_HINT}"
         )
-    return LinearSolve(x, choice, res, steps, True, dt, info)
+    return LinearSolve(x, choice, res, steps, True, dt, info, factor if keep else None)
 
 
 def _cg_amg(K, f, B, rtol, maxiter):
