@@ -121,6 +121,8 @@ def fem_breakdown(out: Path) -> dict | None:
         "checks_s": s.get("checks_time_s"),
         "load_set_s": (s.get("load_set_solver") or {}).get("time_s"),
         "load_set_dofs": (s.get("load_set_solver") or {}).get("free_dofs"),
+        # the load set on the accuracy sequence's chosen mesh took its operator and factorisation
+        "load_set_reused_model": (s.get("load_set_solver") or {}).get("reused_model"),
         "buckling_screen": (b.get("screen") or {}),
         "buckling": {n: {"load_factors": d["load_factors"], "solves": d["iterations"], "time_s": d["time_s"],
                          "shift": d.get("shift"), "shifts_refused": d.get("shifts_refused", [])}

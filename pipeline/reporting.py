@@ -236,13 +236,28 @@ def shop_files(run: Run, shop: Path) -> dict:
     (writing the STEP and the STL prints takes seconds: 2 s on the pavilion, 14 s at
     n = 30); otherwise rewritten.
     """
-    import hexfem
-    from hexfem.files import write_json
-    from hexfem.fabrication.shopfiles import write_shop_files
+    return start_shop_files(run, shop).result()
 
-    supports = _support_vertices(run)
-    stamp = {"fabricate_key": run.keys.get("fabricate", ""), "fem_key": run.keys.get("fem", ""),
-             "supports": {k: v.tolist() for k, v in supports.items()}, "hexfem": hexfem.__version__}
+
+def start_shop_files(run: Run, shop: Path):
+    """:func:`shop_files` started in a forked child (:mod:`pipeline.background`) when they must be
+    written, so that the figures and the document are made meanwhile; ``.result()`` is its dict."""
+    from .background import done, start
+
+    old = _unchanged_shop_files(run, shop)
+    return done(old) if old is not None else start(_write_shop_files, run, shop)
+
+
+def _shop_stamp(run: Run, supports: dict) -> dict:
+    import hexfem
+
+    return {"fabricate_key": run.keys.get("fabricate", ""), "fem_key": run.keys.get("fem", ""),
+            "supports": {k: v.tolist() for k, v in supports.items()}, "hexfem": hexfem.__version__}
+
+
+def _unchanged_shop_files(run: Run, shop: Path) -> dict | None:
+    """The manifest of ``shop`` when its files are this run's (see :func:`shop_files`), else None."""
+    stamp = _shop_stamp(run, _support_vertices(run))
     manifest = shop / SHOP_MANIFEST
     if run.cached.get("fabricate") and manifest.is_file():
         try:
@@ -252,6 +267,16 @@ def shop_files(run: Run, shop: Path) -> dict:
                 return old
         except (ValueError, KeyError, TypeError):
             pass  # unreadable manifest: write the files again
+    return None
+
+
+def _write_shop_files(run: Run, shop: Path) -> dict:
+    from hexfem.files import write_json
+    from hexfem.fabrication.shopfiles import write_shop_files
+
+    supports = _support_vertices(run)
+    stamp = _shop_stamp(run, supports)
+    manifest = shop / SHOP_MANIFEST
     shop.mkdir(exist_ok=True)
     panels, walls = _part_utilisation(run)
     written = write_shop_files(run.outputs["fabricate"], shop, supports=supports, utilisation=panels,
@@ -260,11 +285,16 @@ def shop_files(run: Run, shop: Path) -> dict:
     return written
 
 
+def _with_shop_files(sections: list[Section], files: dict) -> list[Section]:
+    """The Fabrication section with the row of the shop files written (their kinds)."""
+    row = ("shop files", ", ".join(sorted({Path(f).suffix for f in files.get("files", [])})))
+    return [replace(s, rows=tuple(s.rows) + (row,)) if s.title == "Fabrication" else s for s in sections]
+
+
 def _fabricate_section(run: Run, out: Path, view_size) -> Section:
     from hexfem.fabrication import bill_of_materials
 
     fab = run.outputs["fabricate"]
-    files = shop_files(run, out / "fabrication")
     figs = []
     name = "fig_edev.png"
     e_dev = np.nan_to_num(fab.e_dev) * 1e3
@@ -300,8 +330,7 @@ def _fabricate_section(run: Run, out: Path, view_size) -> Section:
         ("wall height / thickness", f"{fmt(walls.height)} m / {fmt(walls.thickness)} m"),
         ("total mass", f"{fmt(bom['total_mass_kg'])} kg"),
         ("bolts / screws", f"{bom['hardware']['bolts']} / {bom['hardware']['screws']}"),
-        ("shop files", ", ".join(sorted({Path(f).suffix for f in files.get("files", [])}))),
-    )
+    )  # + the shop files' row, when they are written (build_report: _with_shop_files)
     table = ("bill of materials", ("part", "count", "material", "thickness [mm]", "area [m²]",
                                    "volume [m³]", "mass [kg]", "holes"), parts)
     construction = (
@@ -1126,11 +1155,15 @@ def build_report(scene: Scene, run: Run, out: Path, *, pipeline_time: float) -> 
     """
     t0 = time.perf_counter()
     view_size = tuple(scene.report.image_size)
+    # the shop files are written beside the figures (a forked child) before anything is rendered
+    shop = start_shop_files(run, out / "fabrication") if "fabricate" in run.outputs else None
     checks = run_checks(run)
     design = [_scene_section(scene, run, out, view_size)] + _build(SECTION_BUILDERS, run, out, view_size)
     design, key_figures = _take_key_figures(design)
     appendix = _build(APPENDIX_BUILDERS, run, out, view_size)
     viewer = write_run_viewer(scene, run, out)
+    if shop is not None:
+        design = _with_shop_files(design, shop.result())
     timings = report_timings(run, pipeline_time=pipeline_time, report_time=time.perf_counter() - t0)
     appendix.append(_timings_section(run, timings))
     content = ReportContent(

@@ -56,6 +56,8 @@ log = logging.getLogger("hexfem")
 RESIDUAL_LIMIT = 1e-6
 #: Shifts tried (each half the last) before a shifted solve falls back to sigma = 0.
 SHIFT_TRIES = 3
+#: Lanczos vectors of a shifted solve (at least 2k + 1): ARPACK's first pass costs that many solves.
+SHIFTED_NCV = 10
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,7 +157,8 @@ def geometric_stiffness(op, u: np.ndarray) -> sp.csr_matrix:
 
 def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, name: str = "",
                     tol: float = 1e-8, maxiter: int | None = None, shift: float | None = None,
-                    v0: np.ndarray | None = None, start_shift: float | None = None) -> BucklingResult:
+                    v0: np.ndarray | None = None, start_shift: float | None = None,
+                    K_free=None) -> BucklingResult:
     """The ``k`` smallest positive buckling load factors of the state ``u``.
 
     Parameters
@@ -185,6 +188,8 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
         a share at or above lambda_1 / rho costs a refused factorisation and a halved shift,
         never a wrong factor. Nothing is shifted when no candidate is compressed
         (-v0^T K_G v0 <= 0).
+    K_free : sparse, optional
+        K[free][:, free] (CSR) when at hand (the caller factorised it), else taken from ``op``.
 
     Raises
     ------
@@ -198,7 +203,7 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
     k = int(k)
     t0 = time.perf_counter()
     KG = geometric_stiffness(op, u)[free][:, free].tocsr()
-    K = op.K[free][:, free].tocsr()
+    K = op.K[free][:, free].tocsr() if K_free is None else K_free
     n = K.shape[0]
     if k >= n - 1:
         raise InputError(f"buckling modes k={k} must be below the free degrees of freedom ({n})")
@@ -293,7 +298,7 @@ def _best_start(K, KG, V):
 
 
 def certify_above(op, u: np.ndarray, free: np.ndarray, factor, bound: float, *, k: int = 1,
-                  name: str = "") -> BucklingResult | None:
+                  name: str = "", K_free=None) -> BucklingResult | None:
     """A result without load factors when no load factor of the state ``u`` lies in (0, bound], else None.
 
     K + bound K_G positive definite (its Cholesky factorisation succeeds with no negative
@@ -308,7 +313,7 @@ def certify_above(op, u: np.ndarray, free: np.ndarray, factor, bound: float, *, 
 
     t0 = time.perf_counter()
     KG = geometric_stiffness(op, u)[free][:, free].tocsr()
-    K = op.K[free][:, free].tocsr()
+    K = op.K[free][:, free].tocsr() if K_free is None else K_free
     try:
         shifted = factorize((K + float(bound) * KG).tocsr(), solver=factor.name)
     except SingularSystemError:
@@ -366,7 +371,7 @@ def _shifted(K, KG, factor, sigma, *, k, name, tol, maxiter, v0):
         op_inv = LinearOperator((n, n), matvec=shifted.solve, dtype=float)
         try:
             lam, phi = eigsh(K, k=k, M=-KG, sigma=sigma, mode="buckling", OPinv=op_inv, which="LM", tol=tol,
-                             ncv=min(n, max(2 * k + 1, 20)), maxiter=maxiter or max(1000, n), v0=v0)
+                             ncv=min(n, max(2 * k + 1, SHIFTED_NCV)), maxiter=maxiter or max(1000, n), v0=v0)
         except ArpackNoConvergence as exc:
             raise ConvergenceError(
                 f"buckling of {name!r}: ARPACK did not converge about sigma = {sigma:.4g} "

@@ -326,7 +326,8 @@ def solve_load_set(
             for name in wanted:
                 u = U @ A[:, names.index(name)]
                 if buckling_estimates and lowest is not None:
-                    proven = certify_above(op, u, free, factor, lowest, k=int(buckling_modes), name=name)
+                    proven = certify_above(op, u, free, factor, lowest, k=int(buckling_modes), name=name,
+                                           K_free=Kff)
                     if proven is not None:
                         buckling[name] = proven
                         continue
@@ -338,7 +339,7 @@ def solve_load_set(
                 elif buckling_chain and previous:
                     v0, share = np.column_stack(previous), float(buckling_chain)
                 buckling[name] = linear_buckling(op, u, free, factor, k=int(buckling_modes), name=name, shift=shift,
-                                                 v0=v0, start_shift=share)
+                                                 v0=v0, start_shift=share, K_free=Kff)
                 if len(buckling[name].load_factors):
                     lowest = min(lowest or np.inf, float(buckling[name].load_factors[0]))
                     previous.append(buckling[name].vectors[:, 0])

@@ -1,0 +1,45 @@
+"""A report step in a forked child (pipeline.background): its result, its exception, its files."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from hexfem.errors import InputError
+from pipeline import background
+
+
+def _write(path, text):
+    path.write_text(text)
+    return {"pid": os.getpid(), "size": path.stat().st_size}
+
+
+def _fail(value):
+    raise InputError(f"value={value!r} is not allowed; use a positive number")
+
+
+@pytest.mark.parametrize("serial", [False, True])
+def test_result_and_files_of_the_child(tmp_path, monkeypatch, serial):
+    if serial:
+        monkeypatch.setenv("HEXFEM_SERIAL", "1")
+    job = background.start(_write, tmp_path / "a.txt", "hexagon")
+    assert job.forked is (not serial)
+    out = job.result()
+    assert out["size"] == len("hexagon")
+    assert (out["pid"] != os.getpid()) is (not serial)  # written by the child when forked
+    assert (tmp_path / "a.txt").read_text() == "hexagon"
+    assert job.result() is out  # asked again: the same result, no second run
+
+
+@pytest.mark.parametrize("serial", [False, True])
+def test_the_childs_exception_is_raised_in_the_parent(monkeypatch, serial):
+    if serial:
+        monkeypatch.setenv("HEXFEM_SERIAL", "1")
+    job = background.start(_fail, -1)
+    with pytest.raises(InputError, match=r"value=-1 is not allowed; use a positive number"):
+        job.result()
+
+
+def test_a_result_at_hand():
+    assert background.done({"files": []}).result() == {"files": []}
