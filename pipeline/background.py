@@ -59,6 +59,14 @@ class Background:
         self._done = True
         return self._value
 
+    def cancel(self) -> None:
+        """Stop the child (its result is not wanted) and wait for it."""
+        if self._proc is not None and not self._done:
+            self._proc.terminate()
+            self._proc.join()
+            self._conn.close()
+        self._done = True
+
 
 def _child(fn, args, send) -> None:
     try:
@@ -90,6 +98,9 @@ class _Done:
 
     def result(self):
         return self._value
+
+    def cancel(self) -> None:
+        pass
 
 
 def done(value) -> _Done:

@@ -270,6 +270,18 @@ def _unchanged_shop_files(run: Run, shop: Path) -> dict | None:
     return None
 
 
+#: The stage after which the shop files have every input (the fabrication, the analysis's
+#: supports and utilisation): :func:`start_report_steps` starts them then.
+SHOP_FILES_AFTER = "fem"
+
+
+def start_report_steps(stage: str, run: Run, out: Path) -> None:
+    """Start the report steps whose inputs are done when ``stage`` is (``run_stages(after=...)``):
+    the shop files, in a forked child while the later stages and the figures are made."""
+    if stage == SHOP_FILES_AFTER and "fabricate" in run.outputs and "shop files" not in run.started:
+        run.started["shop files"] = start_shop_files(run, out / "fabrication")
+
+
 def _write_shop_files(run: Run, shop: Path) -> dict:
     from hexfem.files import write_json
     from hexfem.fabrication.shopfiles import write_shop_files
@@ -1155,8 +1167,11 @@ def build_report(scene: Scene, run: Run, out: Path, *, pipeline_time: float) -> 
     """
     t0 = time.perf_counter()
     view_size = tuple(scene.report.image_size)
-    # the shop files are written beside the figures (a forked child) before anything is rendered
-    shop = start_shop_files(run, out / "fabrication") if "fabricate" in run.outputs else None
+    # the shop files are written beside the later stages and the figures (a forked child), started
+    # when their inputs were done (start_report_steps) or now, before anything is rendered
+    shop = run.started.pop("shop files", None)
+    if shop is None and "fabricate" in run.outputs:
+        shop = start_shop_files(run, out / "fabrication")
     checks = run_checks(run)
     design = [_scene_section(scene, run, out, view_size)] + _build(SECTION_BUILDERS, run, out, view_size)
     design, key_figures = _take_key_figures(design)

@@ -77,6 +77,8 @@ class Run:
     keys: dict[str, str] = field(default_factory=dict)
     cached: dict[str, bool] = field(default_factory=dict)
     times: dict[str, float] = field(default_factory=dict)
+    #: Report steps started while later stages run (:mod:`pipeline.background` jobs), by name.
+    started: dict[str, Any] = field(default_factory=dict)
 
 
 def _key(stage: Stage, params: dict, dep_keys: list[str]) -> str:
@@ -141,11 +143,13 @@ def run_stages(
     *,
     cache_dir: Path | None,
     progress: Callable[[str], None] | None = None,
+    after: Callable[[str, Run], None] | None = None,
 ) -> Run:
     """Run ``stages`` (in dependency order) for ``scene``, reusing cached outputs.
 
     A stage re-runs when its parameters, its version or any upstream key changed (see
-    :func:`cached_stage`).
+    :func:`cached_stage`). ``after(name, run)`` is called when a stage is done (e.g. to start
+    a report step whose inputs are there).
     """
     run = Run()
     keys = stage_keys(stages, scene)
@@ -161,4 +165,6 @@ def run_stages(
         )
         run.outputs[stage.name], run.cached[stage.name], run.times[stage.name] = out, cached, seconds
         say(f"[{i}/{len(stages)}] {stage.name}: " + ("cached" if cached else f"{seconds:.2f} s"))
+        if after is not None:
+            after(stage.name, run)
     return run

@@ -43,3 +43,17 @@ def test_the_childs_exception_is_raised_in_the_parent(monkeypatch, serial):
 
 def test_a_result_at_hand():
     assert background.done({"files": []}).result() == {"files": []}
+
+
+def _sleep_then_write(path):
+    import time
+
+    time.sleep(30)
+    path.write_text("late")
+
+
+def test_a_cancelled_child_stops(tmp_path):
+    job = background.start(_sleep_then_write, tmp_path / "late.txt")
+    job.cancel()
+    assert not (tmp_path / "late.txt").exists()
+    assert job._proc is None or not job._proc.is_alive()

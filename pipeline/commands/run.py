@@ -13,7 +13,7 @@ from hexfem.errors import InputError
 from hexfem.files import to_jsonable, write_json
 
 from ..common import add_quiet, versions
-from ..reporting import build_report, run_checks, run_metrics
+from ..reporting import build_report, run_checks, run_metrics, start_report_steps
 from ..runner import run_stages
 from ..scene import load_scene
 from ..stages import pipeline_stages
@@ -43,10 +43,18 @@ def run(args: argparse.Namespace) -> int:
     fresh = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    seen = []  # the run, for the report steps started while it ran
+
+    def after(name, run):
+        seen[:] = [run]
+        start_report_steps(name, run, out)
+
     try:
         result = run_stages(pipeline_stages(), scene,
-                            cache_dir=None if args.no_cache else out / "cache")
+                            cache_dir=None if args.no_cache else out / "cache", after=after)
     except InputError:  # bad input found by a stage: leave no folder this run made
+        for job in (seen[0].started.values() if seen else ()):
+            job.cancel()
         if fresh:
             shutil.rmtree(out, ignore_errors=True)
         raise
