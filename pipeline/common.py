@@ -49,6 +49,7 @@ _LIBRARIES = (
     "pyvista",
     "vtk",
     "ezdxf",
+    "mapbox-earcut",
     "rhino3dm",
     "plotly",
     "jinja2",
