@@ -5,7 +5,8 @@ rest of the report (figures, viewer, PDF); on a machine with a second core the t
 child is forked (it shares the run's results copy-on-write, nothing is pickled on the way in) before
 any figure is rendered, so it inherits no graphics context, and sends back what the step returned
 or the exception it raised, which :meth:`Background.result` raises in the parent. Where ``fork`` is
-not available (or ``HEXFEM_SERIAL`` is set) the step runs in the parent when its result is asked for.
+not available, in a daemonic process (a sweep's worker may not have children) or when
+``HEXFEM_SERIAL`` is set, the step runs in the parent when its result is asked for.
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ class Background:
         self._proc = self._conn = None
         self._done = False
         self._value = None
-        if "fork" in mp.get_all_start_methods() and not os.environ.get("HEXFEM_SERIAL"):
+        # a daemonic process (a sweep's worker) may not have children: there the step runs in place
+        if ("fork" in mp.get_all_start_methods() and not os.environ.get("HEXFEM_SERIAL")
+                and not mp.current_process().daemon):
             ctx = mp.get_context("fork")
             recv, send = ctx.Pipe(duplex=False)
             self._proc = ctx.Process(target=_child, args=(fn, args, send), daemon=True)

@@ -57,3 +57,23 @@ def test_a_cancelled_child_stops(tmp_path):
     job.cancel()
     assert not (tmp_path / "late.txt").exists()
     assert job._proc is None or not job._proc.is_alive()
+
+
+def _start_in_daemon(path, queue):
+    job = background.start(_write, path, "in a worker")
+    queue.put((job.forked, job.result()["pid"], os.getpid()))
+
+
+def test_a_daemonic_worker_runs_the_step_in_place(tmp_path):
+    # a sweep's variants run in daemonic worker processes, which may not have children
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    worker = ctx.Process(target=_start_in_daemon, args=(tmp_path / "w.txt", queue), daemon=True)
+    worker.start()
+    forked, writer, worker_pid = queue.get(timeout=60)
+    worker.join(timeout=60)
+    assert worker.exitcode == 0
+    assert forked is False and writer == worker_pid
+    assert (tmp_path / "w.txt").read_text() == "in a worker"
