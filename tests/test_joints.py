@@ -303,7 +303,9 @@ def test_box_submodel_without_holes_agrees_with_the_shell(cantilever):
 
     # The sub-model's mesh at 3 panel thicknesses (36 mm): its default, 3 x the thickest part,
     # follows the 24 mm ply pair of the shared wall (two plies by default) and is capped at
-    # R / 6 = 50 mm, where the ratio reads 1.14 (measured; 1.04 / 0.97 / 0.99 at 36 / 24 / 12 mm)
+    # R / 6 = 50 mm (the ratios 1.14 there and 1.04 / 0.97 / 0.99 at 36 / 24 / 12 mm measured once
+    # compare regions of different size, the band moving with h: bench/study_submodel_mesh.py holds
+    # the band and finds the largest stress within 1.2 % at every size without holes)
     fab, boxes, res = cantilever
     j = box_joint_submodel(boxes, res, 1, mesh_size=3 * float(fab.parts.panels.thickness))
     s = j.summary
