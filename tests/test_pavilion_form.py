@@ -176,3 +176,38 @@ def test_default_scene_bores_keep_material_to_the_folds_and_print_closed(default
             open_meshes.append(int(jo.vertex[j]))
     assert h.count > 1000 and open_meshes == []
     assert worst >= FOLD_MATERIAL - 1e-9
+
+
+def test_default_scene_prints_a_bore_for_every_fitted_screw_only(default_stages):
+    """The default pavilion leaves some pilot holes out (within a diameter of another hole of
+    their ply); a joint's print mesh has a bore for each screw that has its pilot hole, and no
+    other. Each pilot hole in the plies is drilled on the axis of the screw it takes (distance
+    0 up to round-off); the screws so found are the fitted ones, one per pilot. The print mesh
+    is a closed surface of genus b with b through-bores: Euler characteristic V - E + F = 2 - 2b."""
+    from hexfem.fabrication import bill_of_materials
+    from hexfem.fabrication.stl import joint_print_mesh
+
+    fab = default_stages[1]["fabricate"]
+    jo, h = fab.parts.joints, fab.parts.joints.holes
+    ph = fab.parts.plies.holes
+    pc = ph.center[ph.kind == "pilot"]
+    screw, dist = [], []
+    for chunk in np.array_split(pc, max(1, len(pc) // 256)):
+        rel = chunk[:, None, :] - h.center[None, :, :]  # (p, S, 3)
+        off = np.linalg.norm(rel - np.einsum("psj,sj->ps", rel, h.axis)[..., None] * h.axis[None], axis=-1)
+        screw.append(np.argmin(off, axis=1))
+        dist.append(off.min(axis=1))
+    screw = np.concatenate(screw)
+    assert np.concatenate(dist).max() < 1e-9  # each pilot on its screw's axis
+    assert np.unique(screw).size == len(pc)  # one screw per pilot
+    fitted = np.zeros(h.count, bool)
+    fitted[screw] = True
+    assert 0 < (~fitted).sum() < 0.1 * h.count  # the scene does leave some out (114 of 2982 measured)
+    want = np.bincount(h.part[fitted], minlength=jo.count)
+    for j in range(jo.count):
+        pts, tri = joint_print_mesh(fab, j)
+        edges = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
+        chi = np.unique(tri).size - len(edges) + len(tri)
+        assert 2 - chi == 2 * want[j], (j, chi, want[j])
+    assert bill_of_materials(fab)["hardware"]["screws"] == int(fitted.sum())
+    assert fab.summary()["counts"]["joint_apertures_unfitted"] == int((~fitted).sum())

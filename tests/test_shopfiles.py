@@ -130,7 +130,7 @@ def test_joint_stl_reopen_watertight_with_expected_volume(shop):
         # polygonal circles (24 segments) remove a little less than the exact cylinders:
         # (24 / 2 pi) sin(2 pi / 24) = 0.98862 of each aperture's volume
         k = 24 / (2 * np.pi) * np.sin(2 * np.pi / 24)
-        n_ap = int((j.holes.part == i).sum())
+        n_ap = int((j.bores.part == i).sum())  # the printed bores (the fitted screws)
         expect = j.solid_volume[i] - k * n_ap * np.pi * 0.002**2 * 0.005
         assert chk["volume"] / MM**3 == pytest.approx(expect, rel=1e-5)  # float32 STL
         assert out["joint_checks"][i]["watertight"]

@@ -175,7 +175,7 @@ def wall_bolt_holes(walls: dict, *, hole_diameter, edge_distance, holes_per_edge
                          depth=walls["thickness"], kind="bolt")
 
 
-def pilot_holes(walls: dict, screws: list[tuple], *, screw_diameter: float) -> tuple[Holes, int]:
+def pilot_holes(walls: dict, screws: list[tuple], *, screw_diameter: float) -> tuple[Holes, np.ndarray, int]:
     """Pilot holes where the joint screw axes meet the walls.
 
     The axis is met with the plane through the wall's end at the joint's vertex spanned by
@@ -192,6 +192,8 @@ def pilot_holes(walls: dict, screws: list[tuple], *, screw_diameter: float) -> t
     Returns
     -------
     holes : Holes
+    source : (P,) int
+        The screw of each pilot hole (index into the screws of ``screws`` in order).
     dropped : int
         Screws whose pilot misses the wall or comes closer to its outline than its radius.
     """
@@ -221,20 +223,20 @@ def pilot_holes(walls: dict, screws: list[tuple], *, screw_diameter: float) -> t
     # drilled along the screw (the ply it enters: :func:`hexfem.fabrication.plies.ply_holes`)
     pilots = Holes.uniform(e_h[ok], center[ok], a_all[hit][ok], uvp[ok], diameter=screw_diameter,
                            depth=walls["thickness"], kind="pilot")
-    return pilots, int(e_all.size - ok.sum())
+    return pilots, np.flatnonzero(hit)[ok], int(e_all.size - ok.sum())
 
 
-def drop_clashing(new: Holes, fixed: Holes, new_layer: np.ndarray | None = None) -> tuple[Holes, int]:
+def drop_clashing(new: Holes, fixed: Holes, new_layer: np.ndarray | None = None) -> tuple[Holes, np.ndarray]:
     """Drop holes of ``new`` too close to other holes on the same part.
 
     A hole of ``new`` goes when it lies closer than one diameter (edge to edge) to an
     earlier hole of ``new`` or to any hole of ``fixed``. With ``new_layer`` ((H,) ints: the ply of
     each new hole on a wall plane), two new holes clash only in the same layer (screws into the
     two plies of an edge never meet), the fixed ones (bolts through every ply) with every layer.
-    Returns the kept holes and the number dropped.
+    Returns the kept holes and the (H,) mask of ``new`` kept.
     """
     if new.count == 0:
-        return new, 0
+        return new, np.zeros(0, bool)
     allh = Holes.concat([fixed, new])
     n_fixed = fixed.count
     layer = np.concatenate([np.full(n_fixed, -1), np.zeros(new.count, np.int64) if new_layer is None
@@ -255,4 +257,4 @@ def drop_clashing(new: Holes, fixed: Holes, new_layer: np.ndarray | None = None)
     keep_sorted = ~drop & is_new
     keep = np.zeros(new.count, bool)
     keep[order[keep_sorted] - n_fixed] = True
-    return new.subset(keep), int((~keep).sum())
+    return new.subset(keep), keep

@@ -85,6 +85,13 @@ class Joints:
     solid_volume : (J,)
         Volume of the closed mesh (no apertures) [m³].
     holes : Holes
+        The screw apertures placed (``kind="screw"``).
+    fitted : (S,) bool, optional
+        Per aperture of ``holes``: its screw is fitted, i.e. it reaches a pilot hole in its wall
+        ply (set by :func:`hexfem.fabrication.fabricate` from the pilots it keeps: a pilot left
+        out because it clashes with another hole of its ply, or does not fit the ply, leaves its
+        aperture unfitted). None: all fitted. Only fitted apertures are printed (:attr:`bores`),
+        billed and checked; ``volume`` is net of the bores.
     clashes : (C, 4)
         The pairs of joints at the two ends of an edge whose cups overlap: edge, the two
         vertices, the radius of the largest ball inside both outer pyramids [m]
@@ -105,6 +112,29 @@ class Joints:
     solid_volume: np.ndarray
     holes: Holes
     clashes: np.ndarray = None  # (C, 4): edge, vertex, vertex, penetration [m] (:func:`joint_clashes`)
+    fitted: np.ndarray = None  # (S,) bool per aperture: its screw reaches a pilot hole (None: all)
+
+    @property
+    def fitted_mask(self) -> np.ndarray:
+        """(S,) bool: ``fitted``, all True when it is not set."""
+        return np.ones(self.holes.count, bool) if self.fitted is None else np.asarray(self.fitted, bool)
+
+    @property
+    def bores(self) -> Holes:
+        """The apertures printed: those whose screw is fitted (``fitted``)."""
+        return self.holes if self.fitted is None else self.holes.subset(self.fitted_mask)
+
+    def unfitted(self) -> list[dict]:
+        """Where the apertures that reach no pilot hole are: joint, its vertex, the lateral face
+        (0-based, face s spans the joint's lateral edges s and s+1) and the centre [m]."""
+        out = []
+        h = self.holes
+        for i in np.flatnonzero(~self.fitted_mask):
+            j = int(h.part[i])
+            _, face = self.lateral_faces(j, h.center[i : i + 1])
+            out.append({"joint": j, "vertex": int(self.vertex[j]), "face": int(face[0]),
+                        "center_m": h.center[i].tolist()})
+        return out
 
     @property
     def count(self) -> int:
@@ -633,7 +663,7 @@ def _apertures(face_data, edge_of_side, verts, *, thickness, screw_diameter, scr
 
 def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportion, depth, thickness,
                  screw_diameter, screw_edge_distance, screws_per_wall=1,
-                 plies: dict | None = None) -> tuple[Joints, Holes, int, int]:
+                 plies: dict | None = None) -> tuple[Joints, Holes, np.ndarray, int, int]:
     """The joints at every vertex with two or more edges and the walls' pilot holes.
 
     Parameters
@@ -658,6 +688,8 @@ def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportio
     joints : Joints
     pilots : Holes
         Wall pilot holes.
+    pilot_aperture : (P,) int
+        The aperture (index into ``joints.holes``) whose screw each pilot hole takes.
     dropped_screws, dropped_pilots : int
         Apertures and pilot holes left out because they do not fit.
     """
@@ -683,5 +715,5 @@ def build_joints(mesh: PolyMesh, n_vertex: np.ndarray, walls: dict, *, proportio
             f"deepest on edge {int(worst[0])}, v{int(worst[1])}-v{int(worst[2])}: a {worst[3] * 1e3:.3g} mm ball fits in "
             f"both): a smaller joint_proportion={proportion!r} or joint depth, or less steeply leaning node axes",
             GeometryWarning, stacklevel=caller_stacklevel())
-    pilots, dropped_pilots = pilot_holes(walls, screws, screw_diameter=screw_diameter)
-    return joints, pilots, dropped, dropped_pilots
+    pilots, pilot_aperture, dropped_pilots = pilot_holes(walls, screws, screw_diameter=screw_diameter)
+    return joints, pilots, pilot_aperture, dropped, dropped_pilots

@@ -106,21 +106,23 @@ def wall_meshes(plies: WallPlies) -> PartMeshes:
     return _stack("wall", [(points[m], tri[m]) for m in range(plies.count)])
 
 
-def joint_meshes(fab: Fabrication, *, apertures: bool = False) -> PartMeshes:
-    """Joints as closed triangle meshes, with their screw apertures when ``apertures``."""
+def joint_meshes(fab: Fabrication, *, apertures: bool = False, segments: int = 24) -> PartMeshes:
+    """Joints as closed triangle meshes, with their printed bores (``segments``-gons) when ``apertures``."""
     jo = fab.parts.joints
     if apertures:
-        from .stl import joint_print_mesh
+        from . import stl
 
-        return _stack("joint", [joint_print_mesh(fab, j) for j in range(jo.count)])
+        return _stack("joint", [stl.joint_print_mesh(fab, j, segments=segments) for j in range(jo.count)])
     return _stack("joint", [jo.mesh(j) for j in range(jo.count)])
 
 
-def part_meshes(fab: Fabrication, *, joint_apertures: bool = False) -> dict[str, PartMeshes]:
-    """``{"panel": ..., "wall": ..., "joint": ...}`` meshes of every part of ``fab``."""
+def part_meshes(fab: Fabrication, *, joint_apertures: bool = False,
+                joints: PartMeshes | None = None) -> dict[str, PartMeshes]:
+    """``{"panel": ..., "wall": ..., "joint": ...}`` meshes of every part of ``fab`` (``joints``:
+    the joints' meshes already built, e.g. the STL print meshes, used as given)."""
     p = fab.parts
     return {
         "panel": panel_meshes(p.panels),
         "wall": wall_meshes(p.plies),
-        "joint": joint_meshes(fab, apertures=joint_apertures),
+        "joint": joint_meshes(fab, apertures=joint_apertures) if joints is None else joints,
     }

@@ -50,7 +50,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..files import atomic_path
-from .partmesh import part_meshes
+from .partmesh import PartMeshes, part_meshes
 from .stage import Fabrication
 
 __all__ = ["write_rhino", "LAYERS", "NOT_ANALYSED"]
@@ -90,6 +90,7 @@ def write_rhino(
     utilisation: np.ndarray | None = None,
     wall_utilisation: np.ndarray | None = None,
     joint_apertures: bool = True,
+    joint_meshes: "PartMeshes | None" = None,
 ) -> dict:
     """Write ``fab`` as a Rhino 3DM assembly to ``path`` (atomically).
 
@@ -105,7 +106,10 @@ def write_rhino(
         check of the panel boxes (:func:`hexfem.fem.boxes.panel_boxes`), given to both plies of
         an edge; None: walls not analysed.
     joint_apertures : bool
-        Joints with their screw apertures (the STL print meshes) or as closed pyramids.
+        Joints with their printed bores (the STL print meshes) or as closed pyramids.
+    joint_meshes : PartMeshes, optional
+        The joints' meshes already built (:func:`hexfem.fabrication.partmesh.joint_meshes`):
+        used instead of building them again (``joint_apertures`` is then not consulted).
 
     Returns
     -------
@@ -154,7 +158,7 @@ def write_rhino(
     e_dev = np.nan_to_num(np.asarray(fab.e_dev, float))
     ends = np.nan_to_num(np.asarray(fab.e_dev_edge, float))
     labels = part_labels(fab)
-    meshes = part_meshes(fab, joint_apertures=joint_apertures)
+    meshes = part_meshes(fab, joint_apertures=joint_apertures, joints=joint_meshes)
     mats = p.materials
     fi = mesh.face_indices
     for f in range(p.panels.count):

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .partmesh import joint_meshes
 from .plies import ply_labels
 from .stage import Fabrication, Holes, bill_of_materials
 from ..files import to_jsonable
@@ -175,7 +176,7 @@ def _part_rows(fab: Fabrication) -> list[dict]:
     names = part_labels(fab)
     for kind, part in (("panel", p.panels), ("wall", p.plies), ("joint", p.joints)):
         mat, labels = p.materials[kind], names[kind]
-        nh = np.bincount(part.holes.part, minlength=part.count)
+        nh = np.bincount((part.bores if kind == "joint" else part.holes).part, minlength=part.count)
         area = part.area if kind != "joint" else np.zeros(part.count)
         for i in range(part.count):
             rows.append(
@@ -272,9 +273,13 @@ def write_shop_files(
         t0 = time.perf_counter()
         files += write_bom(fab, directory)
         timings["bom_s"] = time.perf_counter() - t0
+    # the joints' print meshes, built once for the STL files and the 3dm
+    t0 = time.perf_counter()
+    jmeshes = joint_meshes(fab, apertures=joint_apertures) if (stl or rhino) else None
+    timings["joint_meshes_s"] = time.perf_counter() - t0
     if stl:
         t0 = time.perf_counter()
-        stl_files, checks = write_joint_stls(fab, directory, apertures=joint_apertures)
+        stl_files, checks = write_joint_stls(fab, directory, meshes=jmeshes)
         files += stl_files
         out["joint_checks"] = checks
         timings["stl_s"] = time.perf_counter() - t0
@@ -288,7 +293,7 @@ def write_shop_files(
     if rhino:
         t0 = time.perf_counter()
         write_rhino(fab, directory / "assembly.3dm", supports=supports, utilisation=utilisation,
-                    wall_utilisation=wall_utilisation, joint_apertures=joint_apertures)
+                    wall_utilisation=wall_utilisation, joint_meshes=jmeshes)
         files.append(directory / "assembly.3dm")
         timings["rhino_s"] = time.perf_counter() - t0
     out["files"] = [str(f.relative_to(directory)) for f in files]

@@ -33,6 +33,7 @@ The names of those modules that make up the result are re-exported here.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 import warnings
@@ -204,9 +205,12 @@ class Fabrication:
                 "panel_holes": p.panels.holes.count,
                 "wall_holes": p.plies.holes.count,
                 "joint_apertures": p.joints.holes.count,
+                "joint_screws_fitted": p.joints.bores.count,
+                "joint_apertures_unfitted": p.joints.holes.count - p.joints.bores.count,
                 "joint_clashes": 0 if p.joints.clashes is None else len(p.joints.clashes),
                 "holes_dropped": dict(self.dropped_holes),
             },
+            "unfitted_apertures": p.joints.unfitted(),
             "bill_of_materials": bom,
             "total_mass_kg": bom["total_mass_kg"],
             "options": dict(self.options),
@@ -220,7 +224,9 @@ def bill_of_materials(fab: Fabrication) -> dict:
 
     Masses are volume (net of holes) times the material's density; the walls are the plies
     (one per box edge). Hardware: ``bolts`` through the panels, ``wall_bolts`` through the
-    plies of interior edges (one bolt through both plies of each hole pair).
+    plies of interior edges (one bolt through both plies of each hole pair), ``screws`` the fitted
+    joint screws (``Joints.fitted``: an aperture whose pilot hole is left out is neither printed
+    nor billed); a joint's ``holes`` are its printed bores.
     """
     p = fab.parts
     rows = []
@@ -243,7 +249,7 @@ def bill_of_materials(fab: Fabrication) -> dict:
                 "area_m2": area,
                 "volume_m3": volume,
                 "mass_kg": volume * mat.density,
-                "holes": part.holes.count,
+                "holes": (part.bores if kind == "joint" else part.holes).count,
             }
         )
     by_material: dict[str, dict] = {}
@@ -259,7 +265,7 @@ def bill_of_materials(fab: Fabrication) -> dict:
         "bolts": int((p.panels.holes.kind == "bolt").sum()),
         "wall_bolts": int(((p.walls.holes.kind == "bolt")
                            & (fab.mesh.edge_face_count[p.walls.holes.part] == 2)).sum()),
-        "screws": int((p.joints.holes.kind == "screw").sum()),
+        "screws": int((p.joints.bores.kind == "screw").sum()),  # the fitted ones (Joints.fitted)
         "bolt_diameter_m": fab.options.get("hole_diameter"),
         "screw_diameter_m": fab.options.get("screw_diameter"),
     }
@@ -269,6 +275,25 @@ def bill_of_materials(fab: Fabrication) -> dict:
         "hardware": hw,
         "total_mass_kg": float(sum(r["mass_kg"] for r in rows)),
     }
+
+
+def _with_fitted(joints: Joints, pilot_aperture: np.ndarray) -> Joints:
+    """``joints`` with ``fitted`` (the apertures whose screw keeps a pilot hole: ``pilot_aperture``,
+    the aperture of every pilot in the plies) and ``volume`` net of the printed bores only;
+    the apertures left without a pilot are warned about once."""
+    fitted = np.zeros(joints.holes.count, bool)
+    fitted[pilot_aperture] = True
+    bores = joints.holes.subset(fitted)
+    volume = joints.solid_volume - np.bincount(bores.part, weights=bores.removed_volume, minlength=joints.count)
+    joints = dataclasses.replace(joints, fitted=_readonly(fitted), volume=volume)
+    if not fitted.all():
+        first = joints.unfitted()[0]
+        warnings.warn(
+            f"{int((~fitted).sum())} of {fitted.size} joint screw apertures reach no pilot hole (their pilot is left "
+            f"out: within a diameter of another hole of its ply, a wall bolt or another screw's pilot, or outside the "
+            f"ply), e.g. joint {first['joint']} (vertex {first['vertex']}) face {first['face']}: they are not printed, "
+            f"billed or checked (all listed in the fabrication summary's unfitted_apertures)", GeometryWarning, stacklevel=caller_stacklevel())
+    return joints
 
 
 def fabricate(
@@ -448,7 +473,7 @@ def fabricate(
     timings["walls_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     plies = build_plies(mesh, walls, nf, thickness=wall_thickness)
-    joints, pilots, drop_joint, drop_pilot = build_joints(
+    joints, pilots, pilot_aperture, drop_joint, drop_pilot = build_joints(
         mesh, node.directions, walls, proportion=joint_proportion, depth=joint_depth, thickness=joint_thickness,
         screw_diameter=screw_diameter, screw_edge_distance=screw_edge_distance, screws_per_wall=screws_per_wall,
         plies=plies,
@@ -456,8 +481,9 @@ def fabricate(
     timings["joints_s"] = time.perf_counter() - t0
     # a pilot belongs to the ply its screw comes from: pilots of the two plies of an edge never clash
     pilot_ply = ply_of_screws(plies, pilots.part, pilots.center - wall_thickness * pilots.axis)
-    pilots, clash = drop_clashing(pilots, bolts, pilot_ply)
-    drop_pilot += clash
+    pilots, kept = drop_clashing(pilots, bolts, pilot_ply)
+    pilot_aperture = pilot_aperture[kept]
+    drop_pilot += int((~kept).sum())
     wall_holes = Holes.concat([bolts, pilots])
     if plies["square"].any():
         k = int(np.flatnonzero(plies["square"].any(axis=1))[0])
@@ -471,6 +497,7 @@ def fabricate(
     p_holes, keep = ply_holes(plies, wall_holes)
     drop_pilot += int((~keep & (wall_holes.kind == "pilot")).sum())
     drop_wall_bolt = int((~keep & (wall_holes.kind == "bolt")).sum())
+    joints = _with_fitted(joints, pilot_aperture[keep[wall_holes.kind == "pilot"]])
     wall_holes = wall_holes.subset(keep)
     walls_obj = Walls(**walls, holes=wall_holes)
     p_hole_vol = np.bincount(p_holes.part, weights=p_holes.removed_volume, minlength=len(plies["edge"]))

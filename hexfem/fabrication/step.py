@@ -115,7 +115,7 @@ def _occ_joints(occ, fab: Fabrication, holes: bool) -> list[int]:
     faces joined by a ruled (cylindrical) bore surface; the shell is sewn into a volume.
     """
     jo = fab.parts.joints
-    h = jo.holes
+    h = jo.bores  # the fitted apertures (Joints.fitted)
     groups = h.grouped(jo.count)
     out = []
     for j in range(jo.count):

@@ -9,6 +9,10 @@ import numpy as np
 
 from ..errors import InputError
 from .joints import Joints
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .partmesh import PartMeshes
 from .stage import Fabrication
 from ..net.geometry import check_closed_surface
 from ..units import MM
@@ -61,7 +65,7 @@ def joint_print_mesh(fab: Fabrication, j: int, *, segments: int = 24) -> tuple[n
 def cup_print_mesh(joints: Joints, j: int, *, segments: int = 24) -> tuple[np.ndarray, np.ndarray]:
     """Closed, outward-oriented triangle mesh of joint ``j``'s cup with its screw apertures [m].
 
-    Every aperture is a ``segments``-gon on the outer and the inner lateral face joined by a
+    Every fitted aperture (``Joints.bores``: its screw reaches a pilot hole) is a ``segments``-gon on the outer and the inner lateral face joined by a
     strip (the bore) along the screw's axis: a circle of the screw's diameter about the axis,
     an ellipse on the faces where the screw is inclined to them (up to
     :data:`hexfem.fabrication.joints.MAX_SCREW_INCLINATION_DEG`). Each lateral face, outer
@@ -77,7 +81,7 @@ def cup_print_mesh(joints: Joints, j: int, *, segments: int = 24) -> tuple[np.nd
     k = int(joints.sides[j])
     t_shell = joints.thickness
     A, P = pts[0], pts[1 : k + 1]
-    h = joints.holes
+    h = joints.bores  # the fitted apertures (Joints.fitted)
     sel = np.flatnonzero(h.part == j)
     nl, face_of = joints.lateral_faces(j, h.center[sel])
     theta = 2 * np.pi * np.arange(segments) / segments
@@ -124,20 +128,25 @@ def cup_print_mesh(joints: Joints, j: int, *, segments: int = 24) -> tuple[np.nd
 
 
 def write_joint_stls(fab: Fabrication, directory: str | Path, *, apertures: bool = True,
-                     segments: int = 24) -> tuple[list[Path], list[dict]]:
+                     segments: int = 24, meshes: "PartMeshes | None" = None) -> tuple[list[Path], list[dict]]:
     """One binary STL per joint (millimetres, apex at the origin) in ``directory/joints``.
 
+    ``meshes``: the joints' meshes already built
+    (:func:`hexfem.fabrication.partmesh.joint_meshes` with ``apertures``), else built here.
     Returns the paths and the watertightness check of every mesh (volume in m³).
     """
+    from .partmesh import joint_meshes
+
     jdir = Path(directory) / "joints"
     jdir.mkdir(parents=True, exist_ok=True)
     jo = fab.parts.joints
+    if meshes is None:
+        meshes = joint_meshes(fab, apertures=apertures, segments=segments)
+    elif meshes.count != jo.count:
+        raise InputError(f"meshes holds {meshes.count} parts; the fabrication has {jo.count} joints")
     files, checks = [], []
     for j in range(jo.count):
-        if apertures:
-            xyz, tri = joint_print_mesh(fab, j, segments=segments)
-        else:
-            xyz, tri = jo.mesh(j)
+        xyz, tri = meshes.mesh(j)
         chk = check_closed_surface(xyz, tri)
         if chk["volume"] < 0:
             tri = tri[:, ::-1]

@@ -111,14 +111,14 @@ def _geometry(fab, boxes):
         rows[int(e)] = {"bolts": pts, "along": along, "toward_a": n,
                         "top_z": float((top - c) @ z_hat), "bottom_z": float((bottom - c) @ z_hat)}
     joints = fab.parts.joints
-    jh = joints.holes
+    jh = joints.bores  # the fitted apertures (Joints.fitted): the others reach no pilot hole
     plies = fab.parts.plies
     ph = plies.holes
     pil = ph.kind == "pilot"
     pilot_ply, pilot_centre = np.asarray(ph.part[pil]), np.asarray(ph.center[pil], float)
     ply_edge, ply_box = np.asarray(plies.edge), np.asarray(plies.face)
     screws = {}
-    unjoined = 0
+    unjoined = int((~joints.fitted_mask).sum())
     for jj, v in enumerate(np.asarray(joints.vertex)):
         sel = np.flatnonzero((jh.kind == "screw") & (jh.part == jj))
         if sel.size == 0:
