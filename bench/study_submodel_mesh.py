@@ -13,6 +13,15 @@ percent), DOFs, CPU time. The candidates for the default: 3 t_max (capped at R /
 
 Writes bench/results/submodel_mesh.json. Run: ``.venv/bin/python bench/study_submodel_mesh.py``
 (about 8 CPU minutes).
+
+``--pavilion``: instead, the default pavilion's governing joint (pipeline/scenes/pavilion.toml,
+its joint check's governing vertex and combination) at the default mesh size h and
+``--factors`` of it (default h, h/sqrt 2, h/2, h/(2 sqrt 2), h/4) with the band held at the
+default's: the region's peak von Mises stress (all, panels, walls), the resultant force and
+moment through the cut's wall sections and panel arcs (the reactions on the prescribed nodes;
+moments about the vertex), their observed order and GCI from h, h/2, h/4. The stages come from
+``--cache`` (a ``hexfem run`` of the scene: its reports/pavilion/cache; computed there when
+missing). Writes bench/results/submodel_mesh_pavilion.json (about 1 CPU minute from a warm cache).
 """
 
 from __future__ import annotations
@@ -51,6 +60,84 @@ def cantilever():
     return fab, boxes, res
 
 
+def pavilion(cache: Path):
+    """The default pavilion's boxes, governing vertex, its combination's shell result and loads, holes."""
+    from hexfem.fem import parse_loads
+    from hexfem.fem.boxes import panel_boxes
+    from hexfem.fem.boxsubmodel import box_holes
+    from hexfem.fem.jointcheck import analysis_solutions
+    from pipeline import stages
+    from pipeline.runner import run_stages
+    from pipeline.scene import load_scene
+
+    scene = load_scene(Path(__file__).resolve().parents[1] / "pipeline" / "scenes" / "pavilion.toml")
+    wanted = ("grid", "formfind", "planarize", "fabricate", "fem", "joint")
+    run = run_stages([s for s in stages.pipeline_stages() if s.name in wanted], scene, cache_dir=cache)
+    p = stages._joint_params(scene)
+    fab, an, jc = run.outputs["fabricate"], run.outputs["fem"], run.outputs["joint"]
+    boxes = panel_boxes(fab, wall_plies=p["wall_plies"])
+    loads = stages.analysed_loads(p, boxes.structure, parse_loads(p["loads"]))
+    g = jc.summary["governing"]
+    res, comb_loads = analysis_solutions(an, boxes.structure, loads)[0][g["combination"]]
+    return boxes, g, res, comb_loads, box_holes(fab, boxes)
+
+
+def cut_resultants(boxes, sub) -> dict:
+    """Force [N] and moment about the vertex [N m] through the cut's wall sections and panel arcs."""
+    r = sub.result
+    node_part = np.full(len(r.points), -1)
+    node_part[r.cells["tetra10"]] = r.cell_data["part"][:, None]
+    kind = np.asarray(boxes.structure.kind)[node_part]
+    out = {}
+    for k, name in ((0, "panels"), (1, "walls")):
+        sel = (r.point_data["prescribed"] > 0) & ((kind == 0) if k == 0 else (kind != 0))
+        f = r.reactions[sel]
+        m = np.cross(r.points[sel] - sub.centre, f)
+        out[name] = {"force_n": float(np.linalg.norm(f.sum(axis=0))), "moment_nm": float(np.linalg.norm(m.sum(axis=0)))}
+    return out
+
+
+def pavilion_study(args) -> None:
+    from hexfem.fem.accuracy import grid_convergence
+    from hexfem.fem.boxsubmodel import box_joint_submodel
+
+    boxes, g, res, loads, holes = pavilion(Path(args.cache))
+    factors = [float(x) for x in args.factors.split(",")]
+    rows, h0, band = [], None, None
+    for fac in factors:
+        t0 = time.process_time()
+        kw = {} if h0 is None else {"mesh_size": h0 * fac, "band": band}
+        j = box_joint_submodel(boxes, res, g["vertex"], loads=loads, holes=holes, **kw)
+        s = j.summary
+        if h0 is None:
+            h0, band = s["mesh_size_m"], s["band_m"]
+        at = s["max_von_mises_at_holes_pa"]
+        rows.append({"factor": fac, "mesh_size_m": s["mesh_size_m"], "dofs": s["dofs"], "tied_nodes": s["tied_nodes"],
+                     "holes": s["holes"], "max_von_mises_pa": s["max_von_mises_pa"],
+                     "by_kind_pa": s["max_von_mises_by_kind_pa"], "max_at_holes_pa": max(at) if at else None,
+                     "cut": cut_resultants(boxes, j), "equilibrium_error": s["equilibrium_error"],
+                     "cpu_s": time.process_time() - t0, "load": os.getloadavg()[0]})
+        print(rows[-1], flush=True)
+    three = [r for r in rows if r["factor"] in (1.0, 0.5, 0.25)]
+    conv = {}
+    if len(three) == 3:
+        hs = [r["mesh_size_m"] for r in three]
+        quantities = {"max_von_mises_pa": [r["max_von_mises_pa"] for r in three],
+                      "panel_max_von_mises_pa": [r["by_kind_pa"]["panel"] for r in three],
+                      "wall_max_von_mises_pa": [r["by_kind_pa"]["wall"] for r in three]}
+        for part in ("walls", "panels"):
+            for q in ("force_n", "moment_nm"):
+                quantities[f"{part}_{q}"] = [r["cut"][part][q] for r in three]
+        for name, vals in quantities.items():
+            e = grid_convergence(hs, vals, quantity=name, theoretical_order=2.0)
+            conv[name] = {"values": vals, "spread": (max(vals) - min(vals)) / abs(vals[-1]),
+                          **{k: v for k, v in e.to_dict().items() if k != "quantity"}}
+    write_results("submodel_mesh_pavilion", {
+        "what": "the default pavilion's governing box joint sub-model at h .. h/4, band held at the default's",
+        "vertex": g["vertex"], "combination": g["combination"], "default_mesh_size_m": h0, "band_m": band,
+        "rows": rows, "convergence_h_h2_h4": conv})
+
+
 def main(argv=None) -> None:
     from hexfem.fem.boxsubmodel import box_holes, box_joint_submodel
     from hexfem.fem.submodel import HOLE_GRADING
@@ -58,7 +145,13 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="0.05,0.036,0.024,0.018,0.012,0.009", help="mesh sizes [m], comma-separated")
     ap.add_argument("--finest", type=float, default=0.006, help="the reference run's mesh size [m]")
+    ap.add_argument("--pavilion", action="store_true", help="the default pavilion's governing joint instead")
+    ap.add_argument("--factors", default="1,0.7071,0.5,0.3536,0.25", help="--pavilion: mesh sizes as factors of h")
+    ap.add_argument("--cache", default=str(Path(__file__).resolve().parents[1] / "reports" / "pavilion" / "cache"),
+                    help="--pavilion: the stage cache of a run of the default scene")
     args = ap.parse_args(argv)
+    if args.pavilion:
+        return pavilion_study(args)
     sizes = [float(x) for x in args.sizes.split(",")] + [args.finest]
     fab, boxes, res = cantilever()
     holes = box_holes(fab, boxes)

@@ -391,7 +391,10 @@ def test_dome_with_walls_balanced():
     p = 200.0
     res = solve_solid(st, sup, Loads(pressure=p), mesh_size=0.07)
     assert res.equilibrium_error < 1e-8
-    assert res.solver["tied_nodes"] > 0 and res.solver["tie_min_barycentric"] > -1.0
+    assert res.solver["tied_nodes"] > 0
+    # the outline walls' outer faces overhang the panels by half the wall's 8 mm; no tied node
+    # lies farther from the parts it follows than a wall's thickness (measured 4.24 mm)
+    assert 0.004 - 1e-9 <= res.solver["tie_max_gap_m"] <= 0.008
     # self-weight of panels and walls (walls reach the panel mid-surface, as the mid-surface
     # model counts them; measured -0.0005 %), and pressure on the panels' top faces only
     # (walls are tied, not mitred, to the panels): the projected area plus the small mitres

@@ -113,30 +113,105 @@ def _p2_values(lam: np.ndarray, order: int) -> np.ndarray:
     """(..., 10) TetP2 (or (..., 4) TetP1) shape values at barycentric coordinates (..., 4)."""
     if order == 1:
         return lam
-    edges = ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))  # scikit-fem / VTK tetra10 order
     vert = lam * (2 * lam - 1)
-    edge = np.stack([4 * lam[..., i] * lam[..., j] for i, j in edges], axis=-1)
+    edge = np.stack([4 * lam[..., i] * lam[..., j] for i, j in _TET_EDGES], axis=-1)
     return np.concatenate([vert, edge], axis=-1)
 
 
+#: The edges of a tetrahedron in scikit-fem's (VTK tetra10) order of the P2 edge nodes.
+_TET_EDGES = ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))
+#: The faces of a tetrahedron (each opposite the vertex missing from it).
+_TET_FACES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
+
+
+def _p2_slopes(lam: np.ndarray, dlam: np.ndarray, d: np.ndarray, order: int) -> np.ndarray:
+    """(..., 10) (or (..., 4)) directional derivatives grad N_k . d of the shape functions.
+
+    ``lam`` (..., 4) barycentric coordinates, ``dlam`` (..., 4, 3) their gradients, ``d``
+    (..., 3) the direction (not normalised).
+    """
+    s = np.einsum("...kj,...j->...k", dlam, d)  # grad lambda_k . d
+    if order == 1:
+        return s
+    vert = (4 * lam - 1) * s
+    edge = np.stack([4 * (lam[..., i] * s[..., j] + lam[..., j] * s[..., i]) for i, j in _TET_EDGES], axis=-1)
+    return np.concatenate([vert, edge], axis=-1)
+
+
+def _closest_in_triangle(x, a, b, c):
+    """Closest points to ``x`` on the triangles (a, b, c) (Ericson, Real-Time Collision Detection 5.1.5)."""
+    ab, ac, ap = b - a, c - a, x - a
+    d1, d2 = np.einsum("...i,...i", ab, ap), np.einsum("...i,...i", ac, ap)
+    bp = x - b
+    d3, d4 = np.einsum("...i,...i", ab, bp), np.einsum("...i,...i", ac, bp)
+    cp = x - c
+    d5, d6 = np.einsum("...i,...i", ab, cp), np.einsum("...i,...i", ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = va + vb + vc
+        v_in, w_in = vb / den, vc / den
+        t_ab = d1 / (d1 - d3)
+        t_ac = d2 / (d2 - d6)
+        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+    out = a + v_in[..., None] * ab + w_in[..., None] * ac  # inside the face
+    cases = [  # (condition, point), the later ones overriding (Voronoi regions are disjoint)
+        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + t_bc[..., None] * (c - b)),
+        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + t_ac[..., None] * ac),
+        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + t_ab[..., None] * ab),
+        ((d6 >= 0) & (d5 <= d6), c),
+        ((d3 >= 0) & (d4 <= d3), b),
+        ((d1 <= 0) & (d2 <= 0), a),
+    ]
+    for cond, pt in cases:
+        out = np.where(cond[..., None], np.broadcast_to(pt, out.shape), out)
+    return out
+
+
+def _closest_in_tet(x, X, lam):
+    """Closest points to ``x`` (..., 3) in the tetrahedra X (..., 4, 3); ``lam`` x's barycentric coordinates."""
+    best = x.copy()
+    dist = np.full(x.shape[:-1], np.inf)
+    for f in _TET_FACES:
+        q = _closest_in_triangle(x, X[..., f[0], :], X[..., f[1], :], X[..., f[2], :])
+        dq = np.linalg.norm(q - x, axis=-1)
+        better = dq < dist
+        best = np.where(better[..., None], q, best)
+        dist = np.where(better, dq, dist)
+    inside = lam.min(axis=-1) >= 0
+    return np.where(inside[..., None], x, best), np.where(inside, 0.0, dist)
+
+
+#: A slave node farther than this fraction of its own part's thickness from the parts it is
+#: tied to does not meet them: the tie is refused.
+TIE_GAP_LIMIT = 1.0
+
+
 def tie_matrix(solid: ThinSolidMesh, mesh, sbasis, nodes: SolidNodes, *, order: int, candidates: int = 48):
-    """Scalar interpolation ties of the slave nodes at junctions.
+    """Scalar ties of the slave nodes at junctions.
 
     Every node of a slave copy's through-thickness line, and every edge node on its junction
-    side face, follows the displacement of the master parts' solid interpolated (with the
-    element's own shape functions) at the node's position: u_s = sum_k w_k u_k. Chains (a
-    slave interpolated from nodes that are slaves themselves) are substituted through.
+    side face, follows the displacement of the master parts' solid: u_s = sum_k w_k u_k. The
+    master element is the one of the master parts nearest to the node (the ``candidates``
+    nearest by centroid, then by the exact distance from the node to each tetrahedron; of
+    those the node touches, the one whose weights sum smallest in magnitude). A node inside
+    it takes the element's shape functions at the node; a node outside it (half a wall's
+    thickness beyond a panel's outline, or beside a short element at a mitre) the first-order
+    extension from its closest point x_c in the element, u(x_c) + grad u(x_c) (x_s - x_c).
+    Both reproduce every linear field, so rigid motions are tied exactly and the tie forces
+    stay in force and moment balance; unlike the element's polynomial extrapolated to the
+    node (which the choice by the smallest barycentric coordinate used before), the weights
+    grow only linearly with the gap over the element's size, and the choice does not depend
+    on the element's shape. A node farther from the master parts than ``TIE_GAP_LIMIT`` of its
+    own part's thickness does not meet them: refused. Chains (a slave interpolated from nodes
+    that are slaves themselves) are substituted through.
 
     Returns
     -------
     P : (P, P) csr
         u = P u with identity rows for free nodes and zero columns for slave nodes.
     slave : (P,) bool
-    worst : float
-        The smallest barycentric coordinate used: negative where a slave node lies just
-        outside the master parts (e.g. half a wall thickness beyond a panel's outline) and
-        the master field is extrapolated, which keeps the tie forces in moment balance;
-        below -1.5 the tie is refused.
+    gap : float
+        The largest distance in m from a slave node to the master solid it follows.
     """
     from scipy.spatial import cKDTree
 
@@ -151,31 +226,59 @@ def tie_matrix(solid: ThinSolidMesh, mesh, sbasis, nodes: SolidNodes, *, order: 
     slave = j.slave[ma] & j.slave[mb] & on_cut
     ids = np.flatnonzero(slave)
     if ids.size == 0:
-        return sp.identity(n, format="csr"), slave, 1.0
+        return sp.identity(n, format="csr"), slave, 0.0
     allowed = (j.master_faces[ma[ids]] + j.master_faces[mb[ids]]).astype(bool).tocsr()
     p = mesh.p.T
     t = mesh.t.T
     centroid = p[t].mean(axis=1)
+    xs = nodes.points[ids]
+    # candidates among the master parts' own tetrahedra, grouped by the set of master parts
+    groups: dict = {}
+    for r in range(len(ids)):
+        groups.setdefault(tuple(allowed.indices[allowed.indptr[r]:allowed.indptr[r + 1]]), []).append(r)
     k = min(candidates, len(t))
-    _, cand = cKDTree(centroid).query(nodes.points[ids], k=k)
-    cand = cand.reshape(len(ids), k)
-    ok = np.asarray(allowed[np.repeat(np.arange(len(ids)), k), solid.tet_part[cand].ravel()]).reshape(len(ids), k)
+    cand = np.full((len(ids), k), -1, dtype=np.int64)
+    for parts, rows in groups.items():
+        own = np.flatnonzero(np.isin(solid.tet_part, parts))
+        if own.size == 0:
+            continue
+        kk = min(k, own.size)
+        _, c = cKDTree(centroid[own]).query(xs[rows], k=kk)
+        c = own[np.asarray(c).reshape(len(rows), kk)]
+        cand[np.asarray(rows)[:, None], np.arange(kk)] = c
+        cand[rows, kk:] = c[:, :1]  # pad with the nearest
+    if np.any(cand < 0):
+        bad = ids[int(np.flatnonzero(np.any(cand < 0, axis=1))[0])]
+        raise InputError(f"cannot tie the junction node at {nodes.points[bad].round(6).tolist()}: the parts it "
+                         "meets have no elements; check that the parts share their edges")
     x = p[t[cand]]  # (s, k, 4, 3)
     A = (x[:, :, 1:] - x[:, :, :1]).transpose(0, 1, 3, 2)
-    rhs = nodes.points[ids][:, None, :] - x[:, :, 0]
-    l123 = np.linalg.solve(A, rhs[..., None])[..., 0]
+    Ainv = np.linalg.inv(A)  # rows: grad lambda_1..3
+    dlam = np.concatenate([-Ainv.sum(axis=2, keepdims=True), Ainv], axis=2)  # (s, k, 4, 3)
+    xk = np.broadcast_to(xs[:, None, :], (len(ids), k, 3))
+    l123 = np.einsum("skij,skj->ski", Ainv, xk - x[:, :, 0])
     lam = np.concatenate([1 - l123.sum(axis=-1, keepdims=True), l123], axis=-1)
-    score = np.where(ok, lam.min(axis=-1), -np.inf)
-    best = np.argmax(score, axis=1)
-    worst = float(score[np.arange(len(ids)), best].min())
-    if not np.isfinite(worst) or worst < -1.5:
-        bad = ids[int(np.argmin(score[np.arange(len(ids)), best]))]
+    xc, dist = _closest_in_tet(xk, x, lam)
+    lc = np.einsum("skij,skj->ski", Ainv, xc - x[:, :, 0])
+    lam_c = np.clip(np.concatenate([1 - lc.sum(axis=-1, keepdims=True), lc], axis=-1), 0.0, 1.0)
+    w = _p2_values(lam_c, order) + _p2_slopes(lam_c, dlam, xk - xc, order)  # (s, k, nb)
+    # nearest first; of the elements touching the closest point (equal distances to round-off
+    # of the node's thickness), the best conditioned weights
+    thick = np.maximum(np.linalg.norm(solid.offset[ma[ids]], axis=1), np.linalg.norm(solid.offset[mb[ids]], axis=1))
+    near = dist <= dist.min(axis=1, keepdims=True) + 1e-6 * thick[:, None]
+    score = np.where(near, np.abs(w).sum(axis=-1), np.inf)
+    best = np.argmin(score, axis=1)
+    row = np.arange(len(ids))
+    gap = dist[row, best]
+    ratio = gap / thick
+    if np.any(ratio > TIE_GAP_LIMIT):
+        r = int(np.argmax(ratio))
         raise InputError(
-            f"cannot tie the junction node at {nodes.points[bad].round(6).tolist()} to the parts it "
-            "meets; use a smaller mesh_size or check that the parts share their edges"
-        )
-    tet = cand[np.arange(len(ids)), best]
-    w = _p2_values(lam[np.arange(len(ids)), best], order)  # (s, nb)
+            f"cannot tie the junction node at {nodes.points[ids[r]].round(6).tolist()} to the parts it meets: "
+            f"it lies {gap[r] * 1e3:.3g} mm from them, more than its part's thickness {thick[r] * 1e3:.3g} mm; "
+            "check that the parts share their edges")
+    tet = cand[row, best]
+    w = w[row, best]  # (s, nb)
     cols = sbasis.element_dofs[:, tet].T  # (s, nb)
     keep = np.flatnonzero(~slave)
     P = sp.csr_matrix(
@@ -190,7 +293,7 @@ def tie_matrix(solid: ThinSolidMesh, mesh, sbasis, nodes: SolidNodes, *, order: 
         P.eliminate_zeros()
     else:
         raise InputError("junction ties form a cycle; the parts at a junction cannot be ordered")
-    return P, slave, worst
+    return P, slave, float(gap.max())
 
 
 # ----------------------------------------------------------------------------- supports
@@ -598,9 +701,9 @@ def solve_solid(
     sbasis = Basis(mesh, elem, intorder=intorder)
     nodes = solid_nodes(solid, mesh, sbasis)
     if solid.junctions is not None:
-        P_tie, tied, tie_worst = tie_matrix(solid, mesh, sbasis, nodes, order=order)
+        P_tie, tied, tie_gap = tie_matrix(solid, mesh, sbasis, nodes, order=order)
     else:
-        P_tie, tied, tie_worst = None, np.zeros(sbasis.N, dtype=bool), 1.0
+        P_tie, tied, tie_gap = None, np.zeros(sbasis.N, dtype=bool), 0.0
     timings["mesh"] = time.perf_counter() - t0
     n_el, n_nodes = mesh.t.shape[1], sbasis.N
     ndof = 3 * n_nodes
@@ -758,7 +861,7 @@ def solve_solid(
             "constrained_dofs": int(fixed.size),
             "oblique_nodes": int(obl_nodes.size),
             "tied_nodes": int(tied.sum()),
-            "tie_min_barycentric": float(tie_worst),
+            "tie_max_gap_m": float(tie_gap),
             "mid_surface_nodes": int(n_mid),
         }
     )
