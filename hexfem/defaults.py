@@ -25,13 +25,13 @@ WALL_THICKNESS_M = 0.012
 JOINT_THICKNESS_M = 0.005
 #: Fraction of each edge a printed joint covers from its vertex (its base corners).
 JOINT_PROPORTION = 0.2
-#: Joint screw aperture / wall pilot hole diameter in m.
+#: Joint screw aperture / wall pilot hole diameter in m; also the panel screws into the plies.
 SCREW_DIAMETER_M = 0.004
 #: Joint screws from each cup face into each wall it meets.
 SCREWS_PER_WALL = 1
-#: Bolt hole distance from the panel edge / wall top in m.
+#: Bolt hole distance from the wall top in m.
 EDGE_DISTANCE_M = 0.02
-#: Bolt holes per edge on every panel and wall.
+#: Bolt holes per edge on every wall (the panel screws go beside them: hexfem.fabrication.panelscrews).
 HOLES_PER_EDGE = 2
 #: Limit of the gap between a wall and its joint axis in m (the paper's 4 mm, also shown against e_dev).
 EDEV_LIMIT_M = 0.004

@@ -341,7 +341,14 @@ def _fabricate_section(run: Run, out: Path, view_size) -> Section:
                                 + ("" if solve["converged"] else ", NOT converged")),
         ("wall height / thickness", f"{fmt(walls.height)} m / {fmt(walls.thickness)} m"),
         ("total mass", f"{fmt(bom['total_mass_kg'])} kg"),
-        ("bolts / screws", f"{bom['hardware']['bolts']} / {bom['hardware']['screws']}"),
+        ("joint cups inside the wall plies (a finding: another node shape needed)",
+         f"{fab.cup_overlap.get('count', 0)} of {fab.parts.joints.count} joints, strips along the folds of median "
+         f"{fmt(fab.cup_overlap.get('median_m', 0.0) * 1e3)} mm, widest {fmt(fab.cup_overlap.get('max_m', 0.0) * 1e3)} mm"),
+        ("panel screws in their plies / plies without one",
+         f"{int(np.sum(np.asarray(fab.panel_screws.get('margin_m', [])) >= 0))} of {fab.parts.panels.holes.count} / "
+         f"{len(fab.panel_screws.get('unscrewed_plies', []))} of {fab.parts.plies.count}"),
+        ("wall bolts / panel screws / joint screws",
+         f"{bom['hardware']['wall_bolts']} / {bom['hardware']['panel_screws']} / {bom['hardware']['screws']}"),
     )  # + the shop files' row, when they are written (build_report: _with_shop_files)
     table = ("bill of materials", ("part", "count", "material", "thickness [mm]", "area [m²]",
                                    "volume [m³]", "mass [kg]", "holes"), parts)

@@ -140,7 +140,7 @@ class FabricateSection:
     joint_proportion: float = _f(JOINT_PROPORTION, "fraction of each edge the printed joint covers from its vertex "
                                  "(the pyramid's base corners)", lo=0.0, lo_open=True, hi=0.5)
     joint_thickness: float = _f(JOINT_THICKNESS_M, "shell thickness of the printed joints in m", lo=0.0, lo_open=True)
-    screw_diameter: float = _f(SCREW_DIAMETER_M, "joint screw aperture / wall pilot hole diameter in m", lo=0.0, lo_open=True)
+    screw_diameter: float = _f(SCREW_DIAMETER_M, "joint screw aperture / wall pilot hole diameter in m; also the panel-to-ply screws", lo=0.0, lo_open=True)
     screws_per_wall: int = _f(SCREWS_PER_WALL, "joint screws from each face of a joint into each wall it meets (1 to 3)",
                               lo=1, hi=3)
     hole_diameter: float = _f(HOLE_DIAMETER_M, "bolt hole diameter in m (M6 clearance, ISO 273 coarse)", lo=0.0, lo_open=True)

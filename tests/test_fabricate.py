@@ -74,15 +74,16 @@ def test_flat_panels_closed_form(flat):
     # regular hexagon of side a: area 3 sqrt(3) / 2 a^2
     np.testing.assert_allclose(p.area, 1.5 * np.sqrt(3) * a * a, rtol=1e-12)
     np.testing.assert_allclose(p.top - p.bottom, np.tile([0, 0, 0.012], (p.bottom.shape[0], 1)), atol=1e-15)
-    holes_area = np.pi * (0.0035**2) * 12  # 2 bolts x 6 edges per panel
+    # the panel screws (tests/test_panel_screws.py derives their places): one 4 mm hole per side,
+    # at its middle, 6 mm (half the 12 mm ply) inside the outline
+    holes_area = np.pi * (0.002**2) * 6
     np.testing.assert_allclose(p.volume, (p.area - holes_area) * 0.012, rtol=1e-12)
-    # bolt holes are edge_distance from their edge (distance to the nearest outline edge)
     uv = p.holes.uv
     for f in range(p.count):
         poly = p.outline(f)
         for c in uv[p.holes.part == f]:
             d = min(_seg_dist(c, poly[i], poly[(i + 1) % len(poly)]) for i in range(len(poly)))
-            assert d == pytest.approx(0.02, abs=1e-12)
+            assert d == pytest.approx(0.006, abs=1e-12)
 
 
 def _seg_dist(c, a, b):
@@ -515,6 +516,8 @@ def test_plies_too_thick_for_their_mitres_end_square_with_a_warning(sphere):
     assert np.all(signed(pl.uv) * signed(pl.inner_uv) > 0)
     with warnings.catch_warnings():
         warnings.simplefilter("error", GeometryWarning)
+        # the cups' overlap with the plies is flagged on every net (hexfem.fabrication.cupoverlap)
+        warnings.filterwarnings("ignore", "the joint cups of", GeometryWarning)
         assert fabricate(mesh, wall_height=0.1).summary()["counts"]["wall_square_ends"] == 0
 
 

@@ -1,4 +1,4 @@
-"""Holes in the fabricated parts: panel and wall bolts, wall pilot holes for the joint screws."""
+"""Holes in the fabricated parts: wall bolts, wall pilot holes for the joint screws (panel screws: :mod:`.panelscrews`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 from ..net.geometry import ccw, frame_uv, inside_margin, unit
 from ..net.polymesh import PolyMesh
 
-__all__ = ["Holes", "panel_bolt_holes", "wall_bolt_holes", "pilot_holes", "drop_clashing"]
+__all__ = ["Holes", "wall_bolt_holes", "pilot_holes", "drop_clashing"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,53 +101,6 @@ _FIELDS = tuple(f.name for f in fields(Holes))
 def _fractions(m: int) -> np.ndarray:
     """``m`` evenly spaced positions inside (0, 1): 1/(m+1) ... m/(m+1)."""
     return (np.arange(m) + 1.0) / (m + 1.0)
-
-
-def panel_bolt_holes(mesh: PolyMesh, uv, origin, x, y, normal, *, thickness, hole_diameter,
-                     edge_distance, holes_per_edge) -> tuple[Holes, int]:
-    """Bolt holes along every panel edge, inset by ``edge_distance`` into the outline.
-
-    Parameters
-    ----------
-    mesh : PolyMesh
-    uv : (M, 2)
-        Panel outlines (counter-clockwise) in their frames, per face corner.
-    origin, x, y, normal : (F, 3)
-        Panel frames.
-
-    Returns
-    -------
-    holes : Holes
-    dropped : int
-        Holes left out because they come closer to their outline than their radius.
-    """
-    m = holes_per_edge
-    if m <= 0:
-        return Holes.empty(), 0
-    sizes = mesh.face_sizes
-    fid = mesh.halfedge_face
-    nxt = mesh.halfedge_next
-    s = _fractions(m)
-    a_uv, b_uv = uv, uv[nxt]
-    t_uv = unit(b_uv - a_uv)
-    inward = np.column_stack([-t_uv[:, 1], t_uv[:, 0]])  # CCW outline: left is inside
-    c_uv = (a_uv[:, None, :] + s[None, :, None] * (b_uv - a_uv)[:, None, :] + edge_distance * inward[:, None, :])
-    c_uv = c_uv.reshape(-1, 2)
-    part = np.repeat(fid, m)
-    center = origin[part] + c_uv[:, :1] * x[part] + c_uv[:, 1:] * y[part]
-    fits = np.ones(len(part), bool)
-    for k in np.unique(sizes):
-        sel_f = np.flatnonzero(sizes == k)
-        polys = uv[mesh.face_offsets[sel_f][:, None] + np.arange(k)]
-        lookup = -np.ones(mesh.n_faces, np.int64)
-        lookup[sel_f] = np.arange(sel_f.size)
-        hsel = np.flatnonzero(lookup[part] >= 0)
-        margin = inside_margin(c_uv[hsel], polys[lookup[part[hsel]]])
-        fits[hsel] = margin >= 0.5 * hole_diameter
-    dropped = int((~fits).sum())
-    part, center, c_uv = part[fits], center[fits], c_uv[fits]
-    holes = Holes.uniform(part, center, -normal[part], c_uv, diameter=hole_diameter, depth=thickness, kind="bolt")
-    return holes, dropped
 
 
 def wall_bolt_holes(walls: dict, *, hole_diameter, edge_distance, holes_per_edge) -> Holes:

@@ -8,10 +8,10 @@ import numpy as np
 
 from ..errors import InputError
 from ..net.geometry import frame_uv, plane_fit, shoelace, unit
-from .holes import Holes, panel_bolt_holes
+from .holes import Holes
 from ..net.polymesh import PolyMesh
 
-__all__ = ["WALL_NORMALS", "Panels", "Walls", "build_panels", "build_walls", "axis_gap"]
+__all__ = ["WALL_NORMALS", "Panels", "Walls", "build_panels", "with_holes", "build_walls", "axis_gap"]
 
 #: How wall ends move: along the end vertex's node axis, or along the edge normal at both ends.
 WALL_NORMALS = ("vertex", "edge")
@@ -122,9 +122,8 @@ class Walls:
         return int(self.edges.shape[0])
 
 
-def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, axes: np.ndarray, *, thickness, hole_diameter,
-                 edge_distance, holes_per_edge) -> tuple[Panels, int]:
-    """Panels on the face planes with their bolt holes.
+def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, axes: np.ndarray, *, thickness) -> Panels:
+    """Panels on the face planes, without holes (:func:`with_holes` adds the screws').
 
     Parameters
     ----------
@@ -136,15 +135,8 @@ def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, axes: np.ndar
         projected onto the planes.
     axes : (N, 3)
         Unit node axes (pointing to the panels' side); the top corners lie on them.
-    thickness, hole_diameter, edge_distance : float
+    thickness : float
         [m].
-    holes_per_edge : int
-
-    Returns
-    -------
-    panels : Panels
-    dropped : int
-        Bolt holes left out because they do not fit their panel.
     """
     sizes = mesh.face_sizes
     fid = mesh.halfedge_face
@@ -169,19 +161,22 @@ def build_panels(mesh: PolyMesh, nf: np.ndarray, dist: np.ndarray, axes: np.ndar
                          "(at most 84 degrees)")
     top = bottom + (thickness / rise)[:, None] * d
     top_uv = frame_uv(top - thickness * corner_n, origin[fid], x[fid], y[fid])
-    holes, dropped = panel_bolt_holes(
-        mesh, uv, origin, x, y, nf, thickness=thickness, hole_diameter=hole_diameter,
-        edge_distance=edge_distance, holes_per_edge=holes_per_edge,
-    )
-    hole_area = np.bincount(holes.part, weights=np.pi * (0.5 * holes.diameter) ** 2, minlength=mesh.n_faces)
     # a prismatoid between parallel outlines: V = t/6 (A_bottom + A_top + 4 A_mid)
     a_top = shoelace(top_uv, mesh.face_offsets)
     a_mid = shoelace(0.5 * (uv + top_uv), mesh.face_offsets)
-    volume = (area + a_top + 4 * a_mid) * thickness / 6 - hole_area * thickness
+    volume = (area + a_top + 4 * a_mid) * thickness / 6
     return Panels(
         offsets=mesh.face_offsets, bottom=bottom, top=top, uv=uv, top_uv=top_uv, normal=nf, origin=origin,
-        x_axis=x, y_axis=y, thickness=thickness, area=area, volume=volume, holes=holes,
-    ), dropped
+        x_axis=x, y_axis=y, thickness=thickness, area=area, volume=volume, holes=Holes.empty(),
+    )
+
+
+def with_holes(panels: Panels, holes: Holes) -> Panels:
+    """``panels`` with ``holes`` (``part`` = face, drilled through the thickness), volume net of them."""
+    from dataclasses import replace
+
+    removed = np.bincount(holes.part, weights=holes.removed_volume, minlength=panels.count)
+    return replace(panels, holes=holes, volume=panels.volume - removed)
 
 
 def build_walls(mesh: PolyMesh, n_edge: np.ndarray, axes: np.ndarray, *, height, thickness,

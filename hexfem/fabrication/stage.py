@@ -25,8 +25,9 @@ Conventions (metres, radians; see :func:`fabricate`):
   one on the boundary), its outer face the plane's cut outline, its top bevelled into the
   panel's underside (the panel sits on its plies), its ends mitred at the box's corners.
 * Joints (:mod:`hexfem.fabrication.joints`): a hollow pyramid at every vertex along its axis, with
-  screw apertures next to the walls; holes (:mod:`hexfem.fabrication.holes`): bolts along the panel
-  and wall edges, pilot holes where the joint screws meet the walls.
+  screw apertures next to the walls; holes (:mod:`hexfem.fabrication.holes`): bolts along the
+  wall edges, pilot holes where the joint screws meet the walls; the panels screwed into their
+  plies' tops beside the bolts (:mod:`hexfem.fabrication.panelscrews`).
 
 The names of those modules that make up the result are re-exported here.
 """
@@ -53,7 +54,9 @@ from .joints import Joints, build_joints, ply_of_screws, screw_positions
 from ..materials import Material, as_material
 from .axes import AXES, NodeAxes, node_axes
 from .normals import AVERAGING, averaged_normals, deviation_error
-from .panels import WALL_NORMALS, Panels, Walls, axis_gap, build_panels, build_walls
+from .panels import WALL_NORMALS, Panels, Walls, axis_gap, build_panels, build_walls, with_holes
+from .cupoverlap import cup_ply_overlap
+from .panelscrews import EMBEDMENT_DIAMETERS, panel_screw_holes, screws_in_ply
 from .plies import WallPlies, build_plies, ply_holes
 from ..net.polymesh import PolyMesh
 from ..validation import caller_stacklevel, check_slenderness, check_span, choice, extent, positive_length
@@ -133,6 +136,15 @@ class Fabrication:
         The parameters used.
     dropped_holes : Mapping
         Holes left out because they would not fit their part, per kind.
+    panel_screws : Mapping
+        The panel screws' check (:mod:`hexfem.fabrication.panelscrews`): ``ply`` (H,) the ply of
+        each of ``parts.panels.holes``, ``margin_m`` (H,) how far it stays inside that ply over
+        its embedment (negative: it leaves it), ``embedment_m``, ``unscrewed_plies`` the plies
+        holding none.
+    cup_overlap : Mapping
+        Where the joint cups run inside the wall plies along their folds
+        (:func:`hexfem.fabrication.cupoverlap.cup_ply_overlap`): ``width_m`` (J,) the widest strip
+        per joint, ``strips``, ``count``, ``max_m``, ``median_m``. A finding, not fixed.
     timings : Mapping
         Seconds per step.
     """
@@ -155,6 +167,8 @@ class Fabrication:
     face_planarity: np.ndarray
     options: Mapping
     dropped_holes: Mapping = field(default_factory=dict)
+    panel_screws: Mapping = field(default_factory=dict)
+    cup_overlap: Mapping = field(default_factory=dict)
     timings: Mapping = field(default_factory=dict)
 
     @property
@@ -203,6 +217,10 @@ class Fabrication:
                 "wall_square_ends": int(p.plies.square.sum()),
                 "joints": p.joints.count,
                 "panel_holes": p.panels.holes.count,
+                "panel_screws_in_ply": int(np.sum(np.asarray(self.panel_screws.get("margin_m", [])) >= 0)),
+                "panel_screws_missing_ply": int(np.sum(np.asarray(self.panel_screws.get("margin_m", [])) < 0)),
+                "plies_without_panel_screw": int(len(self.panel_screws.get("unscrewed_plies", []))),
+                "joints_overlapping_plies": int(self.cup_overlap.get("count", 0)),
                 "wall_holes": p.plies.holes.count,
                 "joint_apertures": p.joints.holes.count,
                 "joint_screws_fitted": p.joints.bores.count,
@@ -211,6 +229,10 @@ class Fabrication:
                 "holes_dropped": dict(self.dropped_holes),
             },
             "unfitted_apertures": p.joints.unfitted(),
+            "cup_ply_overlap": {"joints": int(self.cup_overlap.get("count", 0)), "of": p.joints.count,
+                                "max_m": self.cup_overlap.get("max_m", 0.0),
+                                "median_m": self.cup_overlap.get("median_m", 0.0),
+                                "width_m_per_joint": np.asarray(self.cup_overlap.get("width_m", np.zeros(0)))},
             "bill_of_materials": bom,
             "total_mass_kg": bom["total_mass_kg"],
             "options": dict(self.options),
@@ -223,7 +245,7 @@ def bill_of_materials(fab: Fabrication) -> dict:
     """Counts, areas, volumes and masses per part kind and per material.
 
     Masses are volume (net of holes) times the material's density; the walls are the plies
-    (one per box edge). Hardware: ``bolts`` through the panels, ``wall_bolts`` through the
+    (one per box edge). Hardware: ``panel_screws`` through the panels into their plies' tops, ``wall_bolts`` through the
     plies of interior edges (one bolt through both plies of each hole pair), ``screws`` the fitted
     joint screws (``Joints.fitted``: an aperture whose pilot hole is left out is neither printed
     nor billed); a joint's ``holes`` are its printed bores.
@@ -262,10 +284,10 @@ def bill_of_materials(fab: Fabrication) -> dict:
         m["volume_m3"] += r["volume_m3"]
         m["mass_kg"] += r["mass_kg"]
     hw = {
-        "bolts": int((p.panels.holes.kind == "bolt").sum()),
+        "panel_screws": int((p.panels.holes.kind == "screw").sum()),
         "wall_bolts": int(((p.walls.holes.kind == "bolt")
                            & (fab.mesh.edge_face_count[p.walls.holes.part] == 2)).sum()),
-        "screws": int((p.joints.bores.kind == "screw").sum()),  # the fitted ones (Joints.fitted)
+        "screws": int((p.joints.bores.kind == "screw").sum()),  # the fitted joint screws (Joints.fitted)
         "bolt_diameter_m": fab.options.get("hole_diameter"),
         "screw_diameter_m": fab.options.get("screw_diameter"),
     }
@@ -342,9 +364,9 @@ def fabricate(
         d: depth of the joint's base below the vertex along its axis [m]; default
         ``wall_height``.
     hole_diameter, screw_diameter : float
-        Bolt holes (panels, walls) and joint screw apertures / wall pilot holes [m].
+        Wall bolt holes, and joint screw apertures / wall pilot holes / panel screw holes [m].
     edge_distance : float
-        Distance of bolt holes from the panel edge / wall top edge [m].
+        Distance of bolt holes from the wall's top edge [m].
     screw_edge_distance : float, optional
         Distance of joint apertures from the joint's lateral edge [m]; default
         ``2.5 * screw_diameter``.
@@ -352,7 +374,7 @@ def fabricate(
         Screws from each lateral face of a joint into each wall it meets (1 to 3; 2 gives every
         box a joint screw group that is not on one line).
     holes_per_edge : int
-        Bolt holes per edge on each panel and on each wall (0 for none).
+        Bolt holes per edge on each wall (0 for none); the panel screws go midway beside them.
     edev_limit : float
         Limit of the axis gap (the fabrication check) and of the paper's e_dev [m] (4 mm).
     axes : {"offset", "average"}
@@ -459,10 +481,7 @@ def fabricate(
     timings["axes_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    panels, drop_panel = build_panels(
-        mesh, nf, dist, node.directions, thickness=panel_thickness, hole_diameter=hole_diameter,
-        edge_distance=edge_distance, holes_per_edge=holes_per_edge,
-    )
+    panels = build_panels(mesh, nf, dist, node.directions, thickness=panel_thickness)
     timings["panels_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     walls = build_walls(mesh, n_edge, node.directions, height=wall_height, thickness=wall_thickness,
@@ -500,9 +519,27 @@ def fabricate(
     joints = _with_fitted(joints, pilot_aperture[keep[wall_holes.kind == "pilot"]])
     wall_holes = wall_holes.subset(keep)
     walls_obj = Walls(**walls, holes=wall_holes)
+    # the panels screwed down into their plies' tops, beside the wall-pair bolts (hexfem.fabrication.panelscrews)
+    screws, screw_ply = panel_screw_holes(panels, plies, bolts, walls, screw_diameter=screw_diameter,
+                                          embedment=EMBEDMENT_DIAMETERS * screw_diameter, end_distance=screw_edge_distance, joint_proportion=joint_proportion,
+                                          bolts_per_edge=holes_per_edge)
+    screw_margin = screws_in_ply(screws, screw_ply, plies, embedment=EMBEDMENT_DIAMETERS * screw_diameter)
+    panels = with_holes(panels, screws)
+    unscrewed = np.setdiff1d(np.arange(len(plies["edge"])), screw_ply)
+    missing = np.flatnonzero(screw_margin < 0)
+    if missing.size or unscrewed.size:
+        k = int(missing[0]) if missing.size else -1
+        warnings.warn(
+            (f"{missing.size} of {screws.count} panel screws leave their ply (e.g. panel {int(screws.part[k])}: "
+             f"{-screw_margin[k] * 1e3:.2g} mm beyond it over its {EMBEDMENT_DIAMETERS * screw_diameter * 1e3:.3g} mm "
+             "embedment)" if missing.size else f"all {screws.count} panel screws stay inside their ply")
+            + (f"; {unscrewed.size} of {len(plies['edge'])} plies hold no panel screw (no place beside their edge's "
+               f"bolts, outside the joints' reach and {screw_edge_distance * 1e3:.3g} mm inside the ply's ends: a "
+               "shorter joint_proportion or fewer holes_per_edge)" if unscrewed.size else ""),
+            GeometryWarning, stacklevel=caller_stacklevel())
     p_hole_vol = np.bincount(p_holes.part, weights=p_holes.removed_volume, minlength=len(plies["edge"]))
     plies_obj = WallPlies(**plies, volume=plies["solid_volume"] - p_hole_vol, holes=p_holes)
-    dropped = {"panel_bolts": drop_panel, "joint_screws": drop_joint, "wall_pilots": drop_pilot,
+    dropped = {"joint_screws": drop_joint, "wall_pilots": drop_pilot,
                "wall_bolts": drop_wall_bolt}
     if any(dropped.values()):
         warnings.warn(
@@ -513,6 +550,15 @@ def fabricate(
             stacklevel=caller_stacklevel(),
         )
     parts = Parts(panels=panels, walls=walls_obj, plies=plies_obj, joints=joints, materials=materials)
+    overlap = cup_ply_overlap(mesh, joints, plies, walls)
+    if overlap["count"]:
+        jw = int(np.argmax(overlap["width_m"]))
+        warnings.warn(
+            f"the joint cups of {overlap['count']} of {joints.count} joints run inside their wall plies along their "
+            f"folds (strips of median {overlap['median_m'] * 1e3:.3g} mm, widest {overlap['max_m'] * 1e3:.3g} mm at "
+            f"joint {jw} (vertex {int(joints.vertex[jw])})): the cup and the plies cannot both be built as drawn; "
+            "a node of another shape is needed (listed in the fabrication summary's cup_ply_overlap)",
+            GeometryWarning, stacklevel=caller_stacklevel())
     options = {
         "panel_thickness": panel_thickness,
         "wall_height": wall_height,
@@ -555,6 +601,9 @@ def fabricate(
         face_planarity=_readonly(planarity),
         options=dict(options),
         dropped_holes=dict(dropped),
+        cup_overlap=dict(overlap),
+        panel_screws={"ply": _readonly(screw_ply), "margin_m": _readonly(screw_margin),
+                      "embedment_m": EMBEDMENT_DIAMETERS * screw_diameter, "unscrewed_plies": _readonly(unscrewed)},
         timings=dict(timings),
     )
     log.info(
