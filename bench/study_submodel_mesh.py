@@ -20,8 +20,9 @@ its joint check's governing vertex and combination) at the default mesh size h a
 default's: the region's peak von Mises stress (all, panels, walls), the resultant force and
 moment through the cut's wall sections and panel arcs (the reactions on the prescribed nodes;
 moments about the vertex), their observed order and GCI from h, h/2, h/4. The stages come from
-``--cache`` (a ``hexfem run`` of the scene: its reports/pavilion/cache; computed there when
-missing). Writes bench/results/submodel_mesh_pavilion.json (about 1 CPU minute from a warm cache).
+``--cache`` (default reports/pavilion/cache, a ``make report``'s; entries of another code
+version are not reused: the stages are computed and cached there, about 6 CPU minutes). Writes
+bench/results/submodel_mesh_pavilion.json (about 1 CPU minute from a warm cache).
 """
 
 from __future__ import annotations
