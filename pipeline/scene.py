@@ -189,6 +189,13 @@ class AnalysisSection:
     wall_plies: int = _f(2, "with walls: plies of an interior wall, 2 (as fabricated: each box its own wall, "
                          "the two bolted face to face: 2 x wall_thickness; analysed mass = bill of materials) "
                          "or 1 (one wall of wall_thickness per edge: less than the bill)", choices=(1, 2))
+    joints: str = _f("screwed", "with walls: the printed joints as built, 'screwed' (each wall end its own nodes, "
+                     "each joint a rigid body on the springs of its fitted screws, EN 1995-1-1 slip moduli; the "
+                     "joint check reads the springs' forces) or 'rigid' (the walls at a vertex share its axis)",
+                     choices=("screwed", "rigid"))
+    screw_slip_factor: float = _f(1.0, "with screwed joints: the screws' spring stiffness over EN 1995-1-1's "
+                                  "K_u = 2/3 rho_m^1.5 d / 23 (an assumption for PETG on plywood)", lo=0.0,
+                                  lo_open=True)
     compare_panels: bool = _f(True, "with walls: analyse the panels alone too and report both side by side")
 
 

@@ -117,7 +117,7 @@ def _fem_params(scene: Scene) -> dict:
         # the boxes are fabricated by the same fabricate() call as the fabricate stage
         p["fabricate"] = dataclasses.asdict(scene.fabricate)
     else:
-        del p["wall_plies"]
+        del p["wall_plies"], p["joints"], p["screw_slip_factor"]
     return p
 
 
@@ -127,7 +127,8 @@ def fem_boxes(p: dict, mesh):
         return None
     from hexfem.fem.boxes import panel_boxes
 
-    return panel_boxes(_fabrication(p["fabricate"], mesh), wall_plies=p["wall_plies"])
+    return panel_boxes(_fabrication(p["fabricate"], mesh), wall_plies=p["wall_plies"], joints=p["joints"],
+                       slip_factor=p["screw_slip_factor"])
 
 
 def fem_problem(p: dict, net, mesh):
@@ -247,7 +248,7 @@ def _box_joints(p: dict, inputs: dict):
     fab = inputs["fabricate"]  # the fabrication the analysed boxes were built from (same parameters)
     from hexfem.fem import parse_loads
 
-    boxes = panel_boxes(fab, wall_plies=p["wall_plies"])
+    boxes = panel_boxes(fab, wall_plies=p["wall_plies"], joints=p["joints"], slip_factor=p["screw_slip_factor"])
     loads = analysed_loads(p, boxes.structure, parse_loads(p["loads"]))
     try:
         jc = check_analysis_joints(fab, boxes, an, loads)

@@ -250,7 +250,7 @@ def analyze(
             "vertices": mesh.n_vertices,
             "area_m2": float(mesh.face_areas.sum()),
             "mass_kg": structure.mass_kg,
-            "lumped_mass_kg": float(structure.line_mass_kg.sum()),
+            "lumped_mass_kg": structure.lumped_mass_kg,
             "self_weight_n": structure.self_weight_n(),
             "thickness_m": [float(structure.thickness.min()), float(structure.thickness.max())],
             "materials": [m.to_dict() if hasattr(m, "to_dict") else str(m) for m in structure.materials],

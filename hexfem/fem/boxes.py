@@ -35,15 +35,20 @@ import numpy as np
 from ..arrays import readonly as _ro
 from ..errors import InputError
 from ..net.polymesh import PolyMesh
+from ..validation import positive
 from .problem import PART_PANEL, PART_WALL, Structure
+from .screwed import SLIP_SOURCE, ScrewedJoints, fitted_screws, slip_modulus
 
-__all__ = ["WALL_PLIES", "PanelBoxes", "panel_boxes", "fabrication_walls", "wall_face_edges"]
+__all__ = ["WALL_PLIES", "JOINT_MODELS", "PanelBoxes", "panel_boxes", "fabrication_walls", "wall_face_edges"]
 
 log = logging.getLogger("hexfem")
 
 #: Allowed plies of an interior wall: 2 (as fabricated: each panel box its own wall, the two
 #: bolted face to face act as one of 2 t_w) or 1 (one wall of t_w per edge; not the bill).
 WALL_PLIES = (1, 2)
+#: How the printed joints are modelled: 'screwed' (rigid bodies on their screws' springs, every wall end
+#: its own axis nodes) or 'rigid' (the walls at a vertex share the nodes of its axis).
+JOINT_MODELS = ("screwed", "rigid")
 #: A wall whose corners lie further than this share of its diagonal from its plane is split.
 PLANAR_WALL = 1e-9
 
@@ -64,11 +69,12 @@ class PanelBoxes:
         The net edge of every wall face (face ``F + w``).
     axis_bottom : (N,) int
         The structure vertex at the bottom of every net vertex's node axis, shared by its
-        walls; -1 where the walls do not meet on one axis (or a vertex has none).
+        walls (rigid joints; screwed: the first wall's own bottom, at the same place); -1 where
+        the walls do not meet on one axis (or a vertex has none).
     wall_thickness : (E,) float
         The modelled thickness of every edge's wall in m (plies x t_w).
     joint_mass_kg : (N,) float
-        The mass lumped on every vertex's axis (0 where no joint).
+        The mass of every vertex's joint (0 where no joint): along its axis (rigid) or on its body (screwed).
     masses : dict
         kg: 'panels', 'walls', 'joints', 'analysed' (their sum: the structure's mass) and
         'bill' (the fabrication's total), 'bill_panels', 'bill_walls', 'bill_joints'.
@@ -88,10 +94,18 @@ class PanelBoxes:
     joint_mass_kg: np.ndarray
     masses: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)
+    joints: str = "rigid"
+
+    @property
+    def screwed(self) -> bool:
+        """The joints are rigid bodies on their screws' springs (``structure.joint_bodies``)."""
+        return self.joints == "screwed"
 
     def summary(self) -> dict:
         """JSON-ready figures (the ``boxes`` key of results.json)."""
         d = dict(self.diagnostics)
+        if self.structure.joint_bodies is not None:
+            d["joint_bodies"] = self.structure.joint_bodies.summary()
         return {
             "panels": int(self.net.n_faces),
             "walls": int(self.net.n_edges),
@@ -134,7 +148,8 @@ def wall_face_edges(walls) -> np.ndarray:
     return np.repeat(np.arange(len(walls.edges)), np.where(_twisted(walls), 2, 1))
 
 
-def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None) -> PanelBoxes:
+def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None, joints: str = "screwed",
+                slip_factor: float = 1.0) -> PanelBoxes:
     """The structure as built from a fabrication: panels, walls and joints (module docstring).
 
     Parameters
@@ -148,8 +163,16 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None) ->
         = bill); 1, one wall of t_w per edge (the walls' mass one ply per edge: less than the
         bill's).
     joint_mass : float, optional
-        Mass in kg lumped on every joint's axis (0: joints weightless); default the bill's
-        (printed volume x density of each joint).
+        Mass in kg of every joint (0: joints weightless); default the bill's (printed volume x
+        density of each joint).
+    joints : {'screwed', 'rigid'}
+        'screwed' (default, the joints as built): every wall end has its own nodes on its node
+        axis, and each printed joint is a rigid body on the springs of its fitted screws
+        (:mod:`hexfem.fem.screwed`), carrying its weight; 'rigid': the walls at a vertex share
+        the nodes of its axis and the joints' mass is a line mass along it.
+    slip_factor : float
+        The screwed joints' spring stiffness over EN 1995-1-1's K_u (an assumption for a PETG cup
+        on plywood: 1 by default; e.g. 0.3 or 3 to see how the results depend on it).
 
     Returns
     -------
@@ -159,6 +182,11 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None) ->
         raise InputError(f"wall_plies={wall_plies!r} is not allowed; use 2 (as fabricated: each panel box its "
                          "own wall, 2 x wall thickness inside) or 1 (one wall of the wall thickness per edge; "
                          "not the bill of materials)")
+    if joints not in JOINT_MODELS:
+        raise InputError(f"joints={joints!r} is not allowed; use 'screwed' (the printed joints as rigid bodies on "
+                         "the springs of their screws) or 'rigid' (the walls share the nodes of the node axes)")
+    slip_factor = positive("slip_factor", slip_factor, hint="give the springs' stiffness over EN 1995-1-1's K_u "
+                           "(1: the code's value)", number_hint="give a positive number")
     if joint_mass is not None:
         try:
             joint_mass = float(joint_mass)
@@ -190,13 +218,23 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None) ->
     has[ends] = True
     shared = has & (spread <= tol)
     axis_bottom = np.full(nv, -1, dtype=np.int64)
-    axis_bottom[shared] = nv + np.arange(int(shared.sum()))
-    verts = [np.asarray(net.vertices, float), ref[shared]]
-    n_next = nv + int(shared.sum())
-    end_vertex = np.where(shared[ends], axis_bottom[ends], -1)
+    screwed = joints == "screwed"
+    if screwed:  # every wall end its own axis: the walls meet at the vertex only, and through the joint body
+        verts = [np.asarray(net.vertices, float)]
+        end_vertex = np.full(len(ends), -1, dtype=np.int64)
+        n_next = nv
+    else:
+        axis_bottom[shared] = nv + np.arange(int(shared.sum()))
+        verts = [np.asarray(net.vertices, float), ref[shared]]
+        n_next = nv + int(shared.sum())
+        end_vertex = np.where(shared[ends], axis_bottom[ends], -1)
     open_ends = np.flatnonzero(end_vertex < 0)
     end_vertex[open_ends] = n_next + np.arange(open_ends.size)  # walls not on a shared axis
     verts.append(bottoms[open_ends])
+    if screwed:  # an axis whose walls agree on it: its first wall's own bottom (a place, not a shared node)
+        first = np.full(nv, -1, dtype=np.int64)
+        first[ends[::-1]] = end_vertex[::-1]
+        axis_bottom[shared] = first[shared]
     vertices = np.concatenate(verts)
     ne = len(edges)
     bot_i, bot_j = end_vertex[:ne], end_vertex[ne:]
@@ -232,15 +270,21 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None) ->
     wall_mat = _net_of_holes(mats["wall"], factor["wall"], "walls")
     material = np.concatenate([np.zeros(nf, dtype=np.int64), np.ones(len(wall_edge), dtype=np.int64)])
 
-    # ---- joints: their mass along their axes
-    joints = parts.joints
+    # ---- joints: their mass along their axes (rigid) or on their bodies (screwed)
+    joints_ = parts.joints
     jm = np.zeros(nv)
     if joint_mass is None:
-        jm[np.asarray(joints.vertex, dtype=np.int64)] = np.asarray(joints.volume, float) * mats["joint"].density
+        jm[np.asarray(joints_.vertex, dtype=np.int64)] = np.asarray(joints_.volume, float) * mats["joint"].density
     else:
-        jm[np.asarray(joints.vertex, dtype=np.int64)] = joint_mass
+        jm[np.asarray(joints_.vertex, dtype=np.int64)] = joint_mass
     seg, kg = [], []
-    for v in np.flatnonzero(jm > 0):
+    bodies = None
+    if screwed:
+        bodies = _joint_bodies(fab, net, np.asarray(joints_.vertex, dtype=np.int64), jm, ref, wall_edge, nf,
+                               k_lateral=slip_factor * 2.0 / 3.0 * slip_modulus(mats["wall"].density,
+                                                                               fab.options.get("screw_diameter", 0.004)),
+                               slip_factor=slip_factor)
+    for v in (np.flatnonzero(jm > 0) if not screwed else []):
         if axis_bottom[v] >= 0:
             seg.append([vertices[v], vertices[axis_bottom[v]]])
             kg.append(jm[v])
@@ -251,7 +295,7 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None) ->
                 kg.append(jm[v] / mine.size)
     structure = Structure(mesh, thickness, material, (panel_mat, wall_mat), kind,
                           line_mass_segments=np.asarray(seg, float).reshape(-1, 2, 3),
-                          line_mass_kg=np.asarray(kg, float))
+                          line_mass_kg=np.asarray(kg, float), joint_bodies=bodies)
     from ..fabrication import bill_of_materials
 
     bill = bill_of_materials(fab)
@@ -270,23 +314,34 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None) ->
         + (f"{_mm(t_w)} mm, one ply per edge: half the fabricated interior walls" if wall_plies == 1 else
            f"{_mm(2 * t_w)} mm inside where two boxes' plies are bolted face to face, {_mm(t_w)} mm "
            "on the boundary, as fabricated")
-        + "), meshed as one conforming folded plate: panels and walls share the nodes of every edge, "
-        "the walls at a vertex those of its axis (the joints act as rigid). The joints' mass "
-        f"({masses['joints']:.3g} kg) is spread along their axes; the holes' volume is smeared "
-        f"over the parts, so the analysed mass is {masses['analysed']:.4g} kg "
+        + "), meshed as one folded plate: panels and walls share the nodes of every edge"
+        + ((f"; every wall end has its own nodes on its node axis, the walls of a vertex meeting at the vertex "
+            f"(a point shared with the panels) and through the printed joint: a rigid body held by the springs of "
+            f"its {bodies.n_screws} fitted screws (lateral {bodies.k_lateral / 1e3:.3g} N/mm, EN 1995-1-1 K_u"
+            + (f" x {slip_factor:g}" if slip_factor != 1 else "") + ", an assumption for PETG on plywood; axial "
+            "the same, assumed), carrying its weight. The joints' mass "
+            f"({masses['joints']:.3g} kg) is on their bodies; the holes' volume is smeared ") if screwed else
+           (", the walls at a vertex those of its axis (the joints act as rigid). The joints' mass "
+            f"({masses['joints']:.3g} kg) is spread along their axes; the holes' volume is smeared "))
+        + f"over the parts, so the analysed mass is {masses['analysed']:.4g} kg "
         + ("(the bill of materials)." if wall_plies == 2 else
            f"(the bill's {masses['bill']:.4g} kg less the second ply of every interior edge).")
     )
     not_modelled = (
-        "Not modelled: the bolts and screws (panels, walls and joints act as glued along their "
-        "edges), the joints' own stiffness and stresses, the holes' stress concentrations (see the "
-        "joint sub-model), the panels' offset from the net by half their thickness (the section is "
+        ("Not modelled: the bolts (panels and walls act as glued along their edges), the joint cups' own "
+         "deformation and stresses (rigid bodies), the screws' offset from the wall's mid-plane, the holes' stress "
+         "concentrations (see the joint sub-model, whose joint is rigid), " if screwed else
+         "Not modelled: the bolts and screws (panels, walls and joints act as glued along their "
+         "edges), the joints' own stiffness and stresses, the holes' stress concentrations (see the "
+         "joint sub-model), ")
+        + "the panels' offset from the net by half their thickness (the section is "
         "modelled t_p / 2 shallower than built), the plies' bevelled tops and mitred ends (their mass "
         "is kept), a boundary ply's offset of t_w / 2 from its wall plane and any gap between walls "
         "that do not meet on one axis."
     )
     diagnostics = {
         "wall_plies": int(wall_plies),
+        "joints_model": joints,
         "wall_parts": int(len(fab.parts.plies.edge)),
         "walls_split": int(twisted.sum()),
         "wall_planarity_max_m": float(planarity.max()) if planarity.size else 0.0,
@@ -306,8 +361,32 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None) ->
     return PanelBoxes(
         structure=structure, net=net, wall_edge=_ro(wall_edge), axis_bottom=_ro(axis_bottom),
         wall_thickness=_ro(wall_t.astype(float)), joint_mass_kg=_ro(jm), masses=masses,
-        diagnostics=diagnostics,
+        diagnostics=diagnostics, joints=joints,
     )
+
+
+def _joint_bodies(fab, net, joint_vertex, jm, axis_ref, wall_edge, nf, *, k_lateral, slip_factor):
+    """The screwed joints: a body per joint (centre the middle of its axis, its mass) on its fitted screws."""
+    sc = fitted_screws(fab)
+    # the wall faces of every screw's edge: its first face, and the second triangle of a twisted wall
+    w = len(wall_edge)
+    first = np.full(net.n_edges, -1, dtype=np.int64)
+    first[wall_edge[::-1]] = np.arange(w)[::-1]
+    k0 = first[sc["edge"]]
+    k1 = np.minimum(k0 + 1, w - 1)
+    faces = np.stack([nf + k0, np.where((k1 != k0) & (wall_edge[k1] == sc["edge"]), nf + k1, -1)], axis=1)
+    row = np.full(net.n_vertices, -1, dtype=np.int64)
+    row[joint_vertex] = np.arange(len(joint_vertex))
+    centre = np.asarray(net.vertices, float)[joint_vertex].copy()
+    ok = np.all(np.isfinite(axis_ref[joint_vertex]), axis=1)
+    centre[ok] = 0.5 * (centre[ok] + axis_ref[joint_vertex][ok])
+    # the pilot holes lie on the fabrication's wall planes, which are the modelled walls
+    return ScrewedJoints(
+        vertex=joint_vertex, centre=centre, mass_kg=jm[joint_vertex], joint=row[sc["vertex"]], box=sc["box"],
+        edge=sc["edge"], point=sc["pilot"], axis=sc["axis"], faces=faces, k_lateral=float(k_lateral),
+        k_axial=float(k_lateral),
+        diagnostics={"slip_factor": float(slip_factor), "axial_ratio": 1.0, "slip_source": SLIP_SOURCE,
+                     "screws_unjoined": int(sc["unjoined"])})
 
 
 def _mm(x: float) -> str:

@@ -21,6 +21,7 @@ from ..materials import K_MOD_PLYWOOD
 from .connections import (PLYWOOD_CONNECTION, BoltCapacity, JointCapacity, bolt_capacity, bolt_forces,
                           screw_forces)
 from .joints import box_cuts
+from .screwed import fitted_screws
 
 __all__ = ["JointCheck", "check_joints", "check_analysis_joints", "analysis_solutions"]
 
@@ -110,33 +111,16 @@ def _geometry(fab, boxes):
         bottom = 0.5 * (corners[e, 2] + corners[e, 3])
         rows[int(e)] = {"bolts": pts, "along": along, "toward_a": n,
                         "top_z": float((top - c) @ z_hat), "bottom_z": float((bottom - c) @ z_hat)}
+    sc = fitted_screws(fab)
     joints = fab.parts.joints
-    jh = joints.bores  # the fitted apertures (Joints.fitted): the others reach no pilot hole
-    plies = fab.parts.plies
-    ph = plies.holes
-    pil = ph.kind == "pilot"
-    pilot_ply, pilot_centre = np.asarray(ph.part[pil]), np.asarray(ph.center[pil], float)
-    ply_edge, ply_box = np.asarray(plies.edge), np.asarray(plies.face)
     screws = {}
-    unjoined = int((~joints.fitted_mask).sum())
-    for jj, v in enumerate(np.asarray(joints.vertex)):
-        sel = np.flatnonzero((jh.kind == "screw") & (jh.part == jj))
-        if sel.size == 0:
-            continue
-        pts = np.asarray(jh.center[sel], float)
-        axes = np.asarray(jh.axis[sel], float)
-        _, face_of = joints.lateral_faces(jj, pts)
+    for i in range(len(sc["joint"])):
+        jj, s = int(sc["joint"][i]), int(sc["side"][i])
         k = int(joints.sides[jj])
         jp = joints.points[joints.point_offsets[jj]: joints.point_offsets[jj + 1]]
-        real = [int(e) for e in joints.edge_of_side[jj, :k] if e >= 0]
-        # a screw joins the box whose ply (of one of the joint's walls) has its pilot hole on the screw's axis
-        ply = _pilot_ply(pts, axes, 0.5 * np.asarray(jh.diameter[sel], float),
-                         np.flatnonzero(np.isin(ply_edge, real)), pilot_ply, pilot_centre)
-        unjoined += int((ply < 0).sum())
-        for i in np.flatnonzero(ply >= 0):
-            s = int(face_of[i])
-            face = np.array([jp[0], jp[1 + s], jp[1 + (s + 1) % k]])
-            screws.setdefault((int(v), int(ply_box[ply[i]])), []).append((pts[i], axes[i], s, face))
+        face = np.array([jp[0], jp[1 + s], jp[1 + (s + 1) % k]])
+        screws.setdefault((int(sc["vertex"][i]), int(sc["box"][i])), []).append((sc["aperture"][i], sc["axis"][i], s,
+                                                                                  face))
     # per box at a joint: its joined screws, their mean axis and the face holding most of them (its outer triangle)
     out = {}
     for key, v in screws.items():
@@ -144,22 +128,7 @@ def _geometry(fab, boxes):
         most = max(set(faces), key=faces.count)
         out[key] = (np.array([x[0] for x in v]), np.mean([x[1] for x in v], axis=0),
                     next(x[3] for x in v if x[2] == most))
-    screws = out
-    return rows, screws, centres, unjoined
-
-
-def _pilot_ply(centres, axes, radii, plies, pilot_ply, pilot_centre) -> np.ndarray:
-    """Per screw (centre, axis, radius): the ply among ``plies`` whose pilot hole lies on its axis
-    (closer to it than the screw's radius, ahead of it; the nearest such), -1 for none."""
-    on = np.flatnonzero(np.isin(pilot_ply, plies))
-    if on.size == 0:
-        return -np.ones(len(centres), np.int64)
-    rel = pilot_centre[on][None, :, :] - centres[:, None, :]  # (S, P, 3)
-    along = np.einsum("spj,sj->sp", rel, axes)
-    off = np.linalg.norm(rel - along[..., None] * axes[:, None, :], axis=-1)
-    hit = (off < radii[:, None]) & (along > 0)
-    best = np.argmin(np.where(hit, along, np.inf), axis=1)
-    return np.where(hit.any(axis=1), pilot_ply[on][best], -1)
+    return rows, out, centres, sc["unjoined"]
 
 
 def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class: str = "8.8") -> JointCheck:
@@ -189,6 +158,12 @@ def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class
                  or fab.options.get("hole_diameter", 0.007))
     jcap = JointCapacity.of(float(fab.options.get("screw_diameter", 0.004)), float(fab.parts.joints.thickness))
     net = boxes.net
+    jb = boxes.structure.joint_bodies
+    by_pair = {}
+    if jb is not None:
+        for i, key in enumerate(zip(jb.vertex[jb.joint].tolist(), jb.box.tolist())):
+            by_pair.setdefault(key, []).append(i)
+        by_pair = {k: np.asarray(v, np.int64) for k, v in by_pair.items()}
     by_comb, bolt_u, joint_u, detail = {}, {}, {}, {}
     caps = {}
     for name, (res, loads) in solutions.items():
@@ -234,7 +209,14 @@ def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class
             rec = joints_out.setdefault(v, {"vertex": v, "boxes": [], "screw_utilisation": 0.0})
             entry = {"box": b, "force_n": cf.pair_force[k].tolist(), "moment_nm": cf.pair_moment[k].tolist()}
             group = screws.get((v, b))
-            if group is None:
+            if cf.screw_force is not None:  # screwed joints: the springs' forces are the screws' forces
+                sel = by_pair.get((v, b), np.zeros(0, np.int64))
+                mag = np.linalg.norm(cf.screw_force[sel], axis=1)
+                axial = np.abs(np.einsum("ij,ij->i", cf.screw_force[sel], jb.axis[sel]))
+                su = float(mag.max(initial=0.0) / jcap.f_b_rd)
+                entry |= {"screws": int(sel.size), "screw_force_n": mag.tolist(), "screw_axial_n": axial.tolist(),
+                          "utilisation": su}
+            elif group is None:
                 entry["screws"] = 0
                 entry["note"] = "no screw joins this box to the joint (none reaches a pilot hole in its walls)"
                 su = 0.0 if np.linalg.norm(cf.pair_force[k]) == 0 else np.inf
@@ -250,8 +232,17 @@ def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class
                           "utilisation": su}
             rec["boxes"].append(entry)
             rec["screw_utilisation"] = max(rec["screw_utilisation"], su)
+        if cf.point_vertex is not None:  # what passes through the vertex point each box shares with the others
+            for k in range(len(cf.point_vertex)):
+                v = int(cf.point_vertex[k])
+                if v in joints_out:
+                    joints_out[v].setdefault("vertex_point", []).append(
+                        {"box": int(cf.point_box[k]), "force_n": cf.point_force[k].tolist(),
+                         "moment_nm": cf.point_moment[k].tolist()})
         for i_j, v in enumerate(cf.joint_vertex):
             v = int(v)
+            if cf.screw_force is not None and v not in joints_out:
+                continue  # screwed: a vertex without a joint body (no joint there)
             rec = joints_out.setdefault(v, {"vertex": v, "boxes": [], "screw_utilisation": 0.0})
             rec["external_n"] = cf.joint_external[i_j, :3].tolist()
             rec["reaction_n"] = cf.joint_reaction[i_j, :3].tolist()
@@ -275,10 +266,17 @@ def check_joints(fab, boxes, solutions: dict, *, durations: dict, property_class
     jrec = next(r for r in detail[gname][1] if r["vertex"] == g["governing_vertex"]) if g["governing_vertex"] is not None else {}
     what = "bolts" if jrec.get("bolt_utilisation", 0.0) >= jrec.get("screw_utilisation", 0.0) else "screws"
     cap = caps[gname]
+    screwed = jb is not None
     summary = {
-        "method": "forces through every bolted wall pair and every joint from the global shell solution, cut into "
-                  "panel-box free bodies (hexfem.fem.joints); bolts as an elastic group per wall pair, screws as "
-                  "an elastic group per box at its joint (hexfem.fem.connections)",
+        "joints_model": "screwed" if screwed else "rigid",
+        "method": ("forces through every bolted wall pair from the global shell solution, cut into panel-box free "
+                   "bodies (hexfem.fem.joints), bolts as an elastic group per wall pair (hexfem.fem.connections); "
+                   "every screw's force the force of its spring in the global model, whose joints are rigid bodies "
+                   "on their fitted screws (hexfem.fem.screwed), checked against the PETG bearing resistance"
+                   if screwed else
+                   "forces through every bolted wall pair and every joint from the global shell solution, cut into "
+                   "panel-box free bodies (hexfem.fem.joints); bolts as an elastic group per wall pair, screws as "
+                   "an elastic group per box at its joint (hexfem.fem.connections)"),
         "capacities": {"bolt": cap.to_dict(), "plywood": {"rho_k_kg_m3": PLYWOOD_CONNECTION.rho_k,
                                                          "f_c90_k_pa": PLYWOOD_CONNECTION.f_c90_k,
                                                          "source": PLYWOOD_CONNECTION.source,

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from .lumped import line_mass_gravity
 
 __all__ = ["BoxCuts", "ConnectionForces", "box_cuts"]
 
@@ -66,6 +67,12 @@ class ConnectionForces:
     joint_reaction : (J, 6)
         Support reactions on the joint's nodes (force, moment about the vertex): they act on
         the boxes' parts held there, not through the joint.
+    screw_force : (S,) optional
+        Screwed joints: every screw's spring force on its ply (from the joint), N, in the order of
+        ``structure.joint_bodies``; None for rigid joints.
+    point_vertex, point_box, point_force, point_moment : optional
+        Screwed joints: what each box passes through the vertex point it shares with the other
+        boxes' panels and walls (force, moment about the vertex); None for rigid joints.
     diagnostics : dict
         'joint_statics_error' (largest |sum of the boxes' forces into a joint + its loads|
         over the joints, relative to the largest force through a joint),
@@ -86,6 +93,11 @@ class ConnectionForces:
     joint_external: np.ndarray
     joint_reaction: np.ndarray
     diagnostics: dict = field(default_factory=dict)
+    screw_force: np.ndarray | None = None
+    point_vertex: np.ndarray | None = None
+    point_box: np.ndarray | None = None
+    point_force: np.ndarray | None = None
+    point_moment: np.ndarray | None = None
 
     def joint_resultants(self, vertex: int) -> dict:
         """Per box meeting the joint at ``vertex``: {'box', 'force_n', 'moment_nm'} (JSON-ready)."""
@@ -128,7 +140,8 @@ class BoxCuts:
         joint_of_node = np.full(P, -1, dtype=np.int64)
         vert_node = np.asarray(surface.vertex_node)[: net.n_vertices]
         wall_nodes = np.unique(conn[is_wall])
-        for end, (top_k, bot_k) in enumerate(((0, 3), (1, 2))):
+        self.screwed = bool(getattr(boxes, "screwed", False)) and operator.springs is not None
+        for end, (top_k, bot_k) in enumerate(((0, 3), (1, 2)) if not self.screwed else ()):
             a, b = walls_corners[:, top_k], walls_corners[:, bot_k]
             v_of = edges[:, end]
             for e in range(len(edges)):
@@ -138,7 +151,9 @@ class BoxCuts:
                 on = np.linalg.norm(x - (a[e] + s[:, None] * ab), axis=1) <= tol
                 joint_of_node[wall_nodes[on]] = v_of[e]
         used = vert_node >= 0
-        joint_of_node[vert_node[used]] = np.flatnonzero(used)  # the panels' corners (axis tops)
+        # the panels' corners (axis tops); with screwed joints only these: the point where a vertex's
+        # panels and walls meet (the joint body is reached through its screws' springs)
+        joint_of_node[vert_node[used]] = np.flatnonzero(used)
         self.joint_of_node = joint_of_node
         self.joint_vertex = np.unique(joint_of_node[joint_of_node >= 0])
 
@@ -199,6 +214,19 @@ class BoxCuts:
         # corners there by their weights (on a joint's nodes it does not pass through the joint)
         wn = np.bincount(node, weights=wc, minlength=P)
         share = share - r[node] * (wc / wn[node])[:, None]
+        springs = op.springs if self.screwed else None
+        if springs is not None:
+            # the screws act on the plies of their boxes: each spring's force (on the ply, from the joint)
+            # is an external force on its box at the nodes of the element holding it; the joints' weight
+            # is on their bodies, not on the shell's nodes
+            gravity = line_mass_gravity(loads)
+            screw_f = springs.screw_forces(u.ravel(), gravity)
+            sn = springs.nodes
+            sf = springs.shape[:, :, None] * screw_f[:, None, :]
+            node = np.concatenate([node, sn.ravel()])
+            box = np.concatenate([box, np.repeat(springs.joints.box, 4)])
+            share = np.concatenate([share, np.concatenate([-sf.reshape(-1, 3), np.zeros((sf.size // 3, 3))], 1)])
+            nodal[:, :3] -= springs.nodal_loads(gravity)
         x = self.nodes[node]
 
         # bolt lines: on box A (column 0 of edge_boxes) from box B
@@ -243,14 +271,48 @@ class BoxCuts:
         joint_err = float(np.abs(into[:, :3] - ext[:, :3]).max(initial=0.0)) / scale_j
         scale_e = max(float(np.abs(acc[:, :, :3]).max(initial=0.0)), 1e-300)
         edge_err = float(np.abs(acc[:, 0, :3] + acc[:, 1, :3] - ext_line).max(initial=0.0)) / scale_e
+        extra = {}
+        if springs is not None:
+            # the vertex point (panels' and walls' corners): what each box passes through it
+            extra = {"point_vertex": pair_vertex, "point_box": pair_box, "point_force": -pj[:, :3],
+                     "point_moment": -pj[:, 3:], "screw_force": screw_f}
+            pair_vertex, pair_box, pj, ext, joint_err = self._through_screws(springs, screw_f, gravity, ext)
         return ConnectionForces(
             edge=self.edge.copy(), edge_boxes=self.edge_boxes.copy(), edge_centre=self.edge_centre.copy(),
             edge_force=acc[:, 0, :3], edge_moment=acc[:, 0, 3:],
             pair_vertex=pair_vertex, pair_box=pair_box, pair_force=-pj[:, :3], pair_moment=-pj[:, 3:],
             joint_vertex=self.joint_vertex.copy(), joint_external=ext, joint_reaction=rea,
             diagnostics={"joint_statics_error": joint_err, "edge_statics_error": edge_err,
-                         "nodes_on_joints": int(jn.size), "nodes_on_bolt_lines": int(lines_nodes.size)},
+                         "nodes_on_joints": int(jn.size), "nodes_on_bolt_lines": int(lines_nodes.size),
+                         "joints_model": "screwed" if springs is not None else "rigid"},
+            **extra,
         )
+
+    def _through_screws(self, springs, screw_f, gravity, ext_point):
+        """Per (joint, box) what the box passes into the joint body through its screws (force, moment about
+        the vertex), the bodies' loads (their weight, about the vertex) and the bodies' statics error
+        (largest |sum of the springs' forces - weight| over the largest screw group's force)."""
+        jb = springs.joints
+        nb = self.boxes.net.n_faces + 1
+        v = jb.vertex[jb.joint]
+        key = v * nb + jb.box
+        uk, inv = np.unique(key, return_inverse=True)
+        centre = self.boxes.net.vertices[v]
+        pj = np.zeros((uk.size, 6))  # on the box from the joint, as the cuts' shares
+        np.add.at(pj, inv, np.concatenate([screw_f, np.cross(jb.point - centre, screw_f)], axis=1))
+        pair_vertex, pair_box = np.divmod(uk, nb)
+        w = springs.body_loads(gravity)
+        ext = np.zeros((self.joint_vertex.size, 6))
+        jrow = np.full(self.boxes.net.n_vertices, -1)
+        jrow[self.joint_vertex] = np.arange(self.joint_vertex.size)
+        r = jrow[jb.vertex]
+        ext[r, :3] = w[:, :3]
+        ext[r, 3:] = np.cross(jb.centre - self.boxes.net.vertices[jb.vertex], w[:, :3])
+        total = np.zeros((jb.n_joints, 3))
+        np.add.at(total, jb.joint, screw_f)
+        scale = max(float(np.abs(pj[:, :3]).max(initial=0.0)), float(np.abs(w[:, :3]).max(initial=0.0)), 1e-300)
+        err = float(np.abs(total - w[:, :3]).max(initial=0.0)) / scale
+        return pair_vertex, pair_box, pj, ext, err
 
 
 def _wall_corners(boxes) -> np.ndarray:

@@ -113,7 +113,9 @@ def _total(traction, point_loads, structure, line_gravity=None) -> np.ndarray:
     if len(point_loads):
         out = out + np.asarray(point_loads, float)[:, 3:6].sum(axis=0)
     if line_gravity is not None:  # the lumped line masses (joints) of the structure
-        out = out + float(np.sum(getattr(structure, "line_mass_kg", 0.0))) * np.asarray(line_gravity, float)
+        lumped = getattr(structure, "lumped_mass_kg", None)
+        kg = float(np.sum(getattr(structure, "line_mass_kg", 0.0))) if lumped is None else float(lumped)
+        out = out + kg * np.asarray(line_gravity, float)
     return out
 
 

@@ -233,6 +233,9 @@ def mesh_parts(
             raise InputError(f"gmsh could not mesh the parts with mesh_size={h} m: {exc}") from None
         tags, coords, _ = gmsh.model.mesh.getNodes()
         coords = coords.reshape(-1, 3)
+        # the node of every polygon corner by its gmsh point (corners may coincide: the screwed
+        # joints' wall ends have one axis each, at the same place)
+        point_node = np.array([gmsh.model.mesh.getNodes(0, int(i) + 1)[0][0] for i in used], dtype=np.int64)
         want = _GMSH_TYPES[cell_type]
         k = {"quad": 4, "triangle": 3, "triangle6": 6}[cell_type]
         blocks, parts = [], []
@@ -257,11 +260,10 @@ def mesh_parts(
     conn = conn.reshape(-1, k)
     nodes = coords[used_nodes]
     # PolyMesh vertex -> node: gmsh point i+1 carries exactly the vertex coordinates
-    from scipy.spatial import cKDTree
-
     vertex_node = np.full(mesh.n_vertices, -1, dtype=np.int64)
-    d, idx = cKDTree(nodes).query(mesh.vertices[used])
+    idx = np.searchsorted(used_nodes, lookup[point_node])
     vertex_node[used] = idx
+    d = np.linalg.norm(nodes[idx] - mesh.vertices[used], axis=1)
     scale = float(np.max(hi - lo)) or 1.0
     if np.any(d > 1e-9 * scale):
         raise InputError("gmsh moved a polygon corner; the faces may be non-planar or overlapping")

@@ -61,6 +61,9 @@ class Structure:
     line_mass_kg : (k,)
         Mass in kg spread uniformly along each of those lines: part of the self-weight, no
         stiffness (see :mod:`hexfem.fem.boxes`).
+    joint_bodies : hexfem.fem.screwed.ScrewedJoints, optional
+        The printed joints as rigid bodies on the springs of their screws (the screwed model of
+        panel boxes): their stiffness adds to the shell's, their weight to the self-weight.
     """
 
     mesh: PolyMesh
@@ -70,6 +73,7 @@ class Structure:
     kind: np.ndarray
     line_mass_segments: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
     line_mass_kg: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    joint_bodies: object = None
 
     def __post_init__(self) -> None:
         f = self.mesh.n_faces
@@ -115,8 +119,14 @@ class Structure:
 
     @property
     def mass_kg(self) -> float:
-        """All of the analysed mass in kg: the plates and the lumped line masses."""
-        return self.parts_mass_kg + float(self.line_mass_kg.sum())
+        """All of the analysed mass in kg: the plates, the lumped line masses and the joint bodies."""
+        return self.parts_mass_kg + self.lumped_mass_kg
+
+    @property
+    def lumped_mass_kg(self) -> float:
+        """Mass in kg carried without stiffness of its own: line masses and joint bodies."""
+        bodies = 0.0 if self.joint_bodies is None else float(np.sum(self.joint_bodies.mass_kg))
+        return float(self.line_mass_kg.sum()) + bodies
 
     def self_weight_n(self, g: float = GRAVITY) -> float:
         """Total self-weight in N: (sum of area x thickness x density + lumped masses) x g."""

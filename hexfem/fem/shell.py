@@ -310,6 +310,10 @@ class ShellOperator:
         self._line_weights = None  # nodes and shares of the structure's line masses, found once
         t0 = time.perf_counter()
         self.K, self.alpha, self.nint = self._assemble()
+        # the screwed joints' springs (their bodies condensed out): added to K, and to K u in internal_force
+        self.springs = None if structure.joint_bodies is None else structure.joint_bodies.springs(surface, frames)
+        if self.springs is not None:
+            self.K = (self.K + self.springs.K).tocsr()
         self.assemble_time = time.perf_counter() - t0
 
     @property
@@ -418,7 +422,10 @@ class ShellOperator:
         T = len(self.conn)
         fe = self.element_forces(u)
         dofs = (6 * self.conn[:, :, None] + np.arange(6)).reshape(T, 24)
-        return np.bincount(dofs.ravel(), weights=fe.ravel(), minlength=self.ndof)
+        out = np.bincount(dofs.ravel(), weights=fe.ravel(), minlength=self.ndof)
+        if self.springs is not None:
+            out += self.springs.K @ np.asarray(u, float).ravel()
+        return out
 
     def element_forces(self, u: np.ndarray) -> np.ndarray:
         """(T, 24) every element's K_e u_e in global axes (force, moment per corner node).
@@ -473,8 +480,15 @@ class ShellOperator:
         """(P, 3) the weight of the structure's lumped line masses (joints), with the self-weight."""
         st = self.structure
         g = line_mass_gravity(loads)
+        if self.springs is not None and np.any(g):
+            bodies = self.springs.nodal_loads(g)  # the joint bodies' weights, through their springs
+            return bodies + self._line_forces(g) if len(st.line_mass_kg) else bodies
         if not (len(st.line_mass_kg) and np.any(g)):
             return np.zeros((self.n_nodes, 3))
+        return self._line_forces(g)
+
+    def _line_forces(self, g) -> np.ndarray:
+        st = self.structure
         lo, hi = st.mesh.bounding_box
         tol = 1e-6 * (float(np.max(hi - lo)) or 1.0)
         if self._line_weights is None:  # the nodes on every line mass: the same for every load case
@@ -488,7 +502,7 @@ class ShellOperator:
         total = (np.asarray(loads.face_traction(self.structure), float) * mesh.face_areas[:, None]).sum(axis=0)
         if len(loads.point_loads):
             total = total + np.asarray(loads.point_loads, float)[:, 3:6].sum(axis=0)
-        total = total + float(self.structure.line_mass_kg.sum()) * line_mass_gravity(loads)
+        total = total + self.structure.lumped_mass_kg * line_mass_gravity(loads)
         return total
 
     # ------------------------------------------------------------------ stresses

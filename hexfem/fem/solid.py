@@ -642,6 +642,9 @@ def solve_solid(
             d = np.linalg.norm(nodes.proj - solid.mid.points[m_node], axis=1)
             ids = np.flatnonzero(d <= 1e-9 * size)
             f[ids] += _line_weights(nodes, ids)[:, None] * loads.point_loads[k, 3:][None, :]
+    if structure.joint_bodies is not None:
+        raise InputError("the solid model has no screwed joints: analyse panel boxes with joints = 'rigid' "
+                         "for a solid model, or use the shell model")
     if len(structure.line_mass_kg) and np.any(line_mass_gravity(loads)):
         f += _lumped_forces(structure, nodes, line_mass_gravity(loads), tol=1e-6 * size)
     f = f.ravel()

@@ -88,6 +88,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--joint-mass", type=nonnegative_float, metavar="KG",
                    help="with --walls: mass in kg lumped on every joint's axis (default the bill's "
                    "printed joints, petg)")
+    p.add_argument("--joints", choices=("screwed", "rigid"), default=None,
+                   help="with --walls: 'screwed' (default) the printed joints as rigid bodies on the springs of "
+                   "their fitted screws, every wall end its own nodes; 'rigid' the walls at a vertex share its axis")
     p.add_argument("--model", choices=("shell", "solid", "auto"), default=None,
                    help="FE model (default auto when accuracy-targeted: shell for thin panels, solid "
                    "where the thickness needs it; shell with --mesh-size alone)")
@@ -211,7 +214,8 @@ def _panel_boxes(mesh, args, material):
     fab = fabricate(mesh, panel_thickness=args.thickness, wall_height=args.walls,
                     wall_thickness=args.wall_thickness or args.thickness,
                     panel_material=material, wall_material=material)
-    return fab, panel_boxes(fab, wall_plies=args.wall_plies or 2, joint_mass=args.joint_mass)
+    return fab, panel_boxes(fab, wall_plies=args.wall_plies or 2, joint_mass=args.joint_mass,
+                            joints=args.joints or "screwed")
 
 
 def _joint_check(fab, boxes, result, loads) -> dict:
@@ -239,7 +243,7 @@ def run(args: argparse.Namespace) -> int:
     boxes = fab = None
     if args.walls is None:
         extra = [f for f, v in (("--wall-thickness", args.wall_thickness), ("--wall-plies", args.wall_plies),
-                                ("--joint-mass", args.joint_mass)) if v is not None]
+                                ("--joint-mass", args.joint_mass), ("--joints", args.joints)) if v is not None]
         if extra:
             raise InputError(f"{extra[0]} needs --walls H (the wall height of the panel boxes)")
         structure = Structure.panels(mesh, thickness=args.thickness, material=material)
@@ -288,7 +292,7 @@ def run(args: argparse.Namespace) -> int:
     summary["options"] = {
         "thickness_m": args.thickness, "material": material.to_dict(), "supports": specs,
         "walls_m": args.walls, "wall_thickness_m": args.wall_thickness, "wall_plies": args.wall_plies,
-        "joint_mass_kg": args.joint_mass,
+        "joint_mass_kg": args.joint_mass, "joints": args.joints,
         "loads": args.load or ["self-weight"], "model": model, "mesh_size_m": h,
         "order": args.order, "layers": args.layers, "span_limit_ratio": args.span_limit, "span_m": args.span,
         "solver": args.solver, "tol": args.tol, "stress_tol": args.stress_tol, "refine": args.refine,
