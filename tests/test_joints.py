@@ -39,7 +39,7 @@ def cantilever():
     net = PolyMesh.from_faces(v, [[0, 1, 4, 3], [1, 2, 5, 4]])
     with pytest.warns(Warning):  # pilot holes that do not fit the small joints
         fab = fabricate(net)
-    boxes = panel_boxes(fab, joint_mass=JOINT_KG)
+    boxes = panel_boxes(fab, joint_mass=JOINT_KG, joints="rigid")  # the screwed model: tests/test_screwed_boxes.py
     res = solve_shell(boxes.structure, [parse_support(net, "x=0:clamped")], Loads(), mesh_size=0.05)
     return fab, boxes, res
 

@@ -51,6 +51,8 @@ def _pieces(boxes, v: int, R: float, arc_step: float):
         raise InputError(f"the walls at vertex {v} do not meet on one axis; the box sub-model needs a shared axis")
     centre = mesh.vertices[v]
     verts = [centre, mesh.vertices[b]]
+    lo, hi = mesh.bounding_box
+    tol = 1e-9 * (float(np.max(hi - lo)) or 1.0)
     top = {}
 
     def top_point(w):
@@ -81,16 +83,20 @@ def _pieces(boxes, v: int, R: float, arc_step: float):
         loop = list(mesh.faces[f])
         if v not in loop:
             continue
-        if len(loop) != 4 or b not in loop:
+        # the wall's bottom at the axis: the shared one (rigid joints), or its own at the same place (screwed:
+        # the sub-model joins the walls on the axis, a rigid junction)
+        own = [q for q in loop if q != v and np.linalg.norm(mesh.vertices[q] - mesh.vertices[b]) <= tol]
+        if len(loop) != 4 or not own:
             raise InputError(f"the wall of edge {e} at vertex {v} is twisted (meshed as two triangles); the box "
                              "sub-model needs planar walls (exact node axes)")
+        bq = own[0]
         w = int(net.edges[e][1] if net.edges[e][0] == v else net.edges[e][0])
-        bw = next(q for q in loop if q not in (v, b, w))
+        bw = next(q for q in loop if q not in (v, bq, w))
         L = float(np.linalg.norm(mesh.vertices[w] - centre))
         pt = top_point(w)
         pb = len(verts)
         verts.append(mesh.vertices[b] + (R / L) * (mesh.vertices[bw] - mesh.vertices[b]))
-        polys.append([{v: 0, b: 1, w: pt, bw: pb}[q] for q in loop])
+        polys.append([{v: 0, bq: 1, w: pt, bw: pb}[q] for q in loop])
         src.append(f)
         cuts.append((verts[pt], verts[pb]))
     pieces = PolyMesh.from_faces(np.asarray(verts), polys)
@@ -242,7 +248,11 @@ def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=N
         + (", ".join(f"{c} {k} hole{'s' if c != 1 else ''}" for k, c in kinds.items()) or "no hole")
         + " of the fabrication modelled (those clear of the cut band), walls tied to the panels at the "
         f"T-junctions and to each other at the axis ({int(tied.sum())} tied nodes); the printed joint itself is "
-        "not modelled (rigid in the global model: the walls meet on their axis); boundary: the global shell's "
+        + ("not modelled (the global model's joint is a rigid body on the screws' springs, each wall its own "
+           "axis; here the walls are joined on the axis, a rigid junction: stiffer there than the global model)"
+           if getattr(boxes, "screwed", False) else
+           "not modelled (rigid in the global model: the walls meet on their axis)")
+        + "; boundary: the global shell's "
         "displacement and rotation on the cut (panel arcs, wall sections), the region's own loads inside (the "
         "joint's weight not applied)")
     res = FemResult(
