@@ -125,7 +125,7 @@ def dome_boxes():
     from hexfem.fem.boxes import panel_boxes
 
     net, fab = _fabrication()
-    return net, fab, panel_boxes(fab)
+    return net, fab, panel_boxes(fab, joints="rigid")  # shared axes, line masses: the rigid model
 
 
 def test_boxes_share_edges_and_axes(dome_boxes):
@@ -340,7 +340,7 @@ def test_singular_points_of_panel_boxes():
         warnings.simplefilter("ignore", GeometryWarning)
         fab = fabricate(m, panel_thickness=0.01, wall_height=0.05, wall_thickness=0.01, panel_material=PLY,
                         wall_material=PLY)
-    st = panel_boxes(fab).structure
+    st = panel_boxes(fab, joints="rigid").structure
     lines = parse_support(m, "corner-edges:clamped", corners=net.corner_vertices)
     s = singular_set(st, [lines], Loads())
     faces_at = np.bincount(m.face_indices, minlength=m.n_vertices)

@@ -1,10 +1,11 @@
 """Panel boxes with screwed joints (hexfem.fem.boxes joints='screwed') against statics.
 
 The cantilever of tests/test_joints.py (two square boxes, box 0 clamped along x = 0, box 1 hanging
-from it), now with every wall end on its own axis nodes and every joint a rigid body on its
-fitted screws. The free body "box 1 and the joint bodies at its free corners (vertices 2, 5)" is
-held by what crosses its cut: the bolt line of edge 1-4, and at vertices 1 and 4 the screws of box
-1 into those joints and the vertex points it shares there. These must balance its weight and the
+from it), now with every wall stopping a ply thickness short of the node axes and every joint a
+rigid body on its fitted screws. The free body "box 1 and the joint bodies at its free corners
+(vertices 2, 5)" is held by what crosses its cut: the line of edge 1-4 (the bolted wall pair and
+the panels' edge beside it), and at vertices 1 and 4 the screws of box 1 into those joints and
+the panel corners it shares there. These must balance its weight and the
 weight's moment, from the geometry and densities alone (the test's own sums of part weights and
 centroids; a joint's weight acts at the middle of its axis). Every joint body balances its weight
 through its springs; the analysed mass is the bill's, the screws the fabrication's fitted ones.
@@ -47,8 +48,16 @@ def _forces(boxes, res):
 def test_the_structure_has_its_own_axis_per_wall_end(screwed):
     fab, boxes, _ = screwed
     st, net = boxes.structure, boxes.net
-    # 7 walls, each with two bottoms of its own: the net's 6 vertices and 14 wall-end bottoms
-    assert st.mesh.n_vertices == net.n_vertices + 2 * net.n_edges
+    # the net's 6 vertices, every wall's own 2 top and 2 bottom corners, the 6 axis bottoms (no face's)
+    assert st.mesh.n_vertices == net.n_vertices + 4 * net.n_edges + 6
+    nf = net.n_faces
+    walls = [set(int(q) for q in f) for f in st.mesh.faces[nf:]]
+    assert all(not (a & b) for i, a in enumerate(walls) for b in walls[i + 1:])  # no wall shares a node
+    assert all(not (w & set(range(net.n_vertices))) for w in walls)  # nor meets a vertex
+    # every wall stops a ply thickness short of both axes: its top edge is the net edge less 2 t_w
+    t_w = float(fab.parts.walls.thickness)
+    tops = np.sort(st.mesh.edge_lengths[np.isin(st.mesh.edges, np.arange(net.n_vertices, net.n_vertices + 14)).all(1)])
+    assert tops == pytest.approx(np.full(7, A - 2 * t_w), rel=1e-12)
     jb = st.joint_bodies
     assert jb.n_joints == 6 and jb.n_screws == int(fab.parts.joints.fitted_mask.sum())
     m = boxes.masses  # the bill's panels and walls, the joints at the mass given
@@ -66,7 +75,8 @@ def test_free_body_of_the_hanging_box(screwed):
     h = float(fab.parts.walls.height)
     parts = [(A * A * t_p * rho_p, np.array([1.5 * A, 0.5 * A, 0.0]))]
     for (x0, y0), (x1, y1) in (((A, 0), (2 * A, 0)), ((2 * A, 0), (2 * A, A)), ((2 * A, A), (A, A)), ((A, A), (A, 0))):
-        parts.append((A * h * t_w * rho_w, np.array([(x0 + x1) / 2, (y0 + y1) / 2, -h / 2])))
+        # each wall stops t_w short of both axes (screwed joints)
+        parts.append(((A - 2 * t_w) * h * t_w * rho_w, np.array([(x0 + x1) / 2, (y0 + y1) / 2, -h / 2])))
     parts += [(JOINT_KG, np.array([2 * A, 0, -h / 2])), (JOINT_KG, np.array([2 * A, A, -h / 2]))]
     weight = sum(m for m, _ in parts) * g
     moment = sum(np.cross(x, m * g) for m, x in parts)

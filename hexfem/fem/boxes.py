@@ -13,10 +13,20 @@ A :class:`~hexfem.fabrication.stage.Fabrication` becomes the structure the FEM a
   A wall that is not planar (averaged vertex normals make walls twist) is split along a
   diagonal into two planar triangles (a slight fold). Walls share their top edge with the
   panels (T-junctions inside, L-junctions on the boundary) and, at every vertex whose walls
-  meet on one axis, the axis edge ``v_i, v_i - h a_i`` with each other: one conforming surface,
-  no boolean operation.
-* **Joints**: rigid (the walls at a vertex share the nodes of its axis); their mass is a line
-  mass along the axis (``Structure.line_mass_kg``), part of the self-weight.
+  meet on one axis (rigid joints), the axis edge ``v_i, v_i - h a_i`` with each other: one
+  conforming surface, no boolean operation.
+* **Joints**, two models (``joints``):
+
+  - ``'screwed'`` (default, the joints as built): every wall stops a ply thickness t_w short of
+    each node axis (its fabrication quad moved t_w in along its edge; the plies' mitred ends stop
+    short of the axis too), so no wall shares a node with another: each panel edge carries the
+    wall's two top corners, the panels alone the t_w next to the vertex. The walls of a vertex
+    meet through the panels and through the printed joint, a rigid body on the springs of its
+    fitted screws carrying its weight (:mod:`hexfem.fem.screwed`, ``Structure.joint_bodies``).
+    (Walls that kept the vertex as a shared point passed up to 190 N through it, a force that fell
+    by 21 % and 12 % per mesh refinement: a point connection softens without end in a shell model.)
+  - ``'rigid'``: the walls at a vertex share the nodes of its axis; the joints' mass is a line
+    mass along the axis (``Structure.line_mass_kg``), part of the self-weight.
 
 The masses are those of the bill of materials: the bolt and screw holes (not meshed) and the
 plies' bevelled tops and mitred ends are smeared over their parts by a density factor net
@@ -95,6 +105,7 @@ class PanelBoxes:
     masses: dict = field(default_factory=dict)
     diagnostics: dict = field(default_factory=dict)
     joints: str = "rigid"
+    wall_corners: np.ndarray | None = None
 
     @property
     def screwed(self) -> bool:
@@ -219,37 +230,32 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None, jo
     shared = has & (spread <= tol)
     axis_bottom = np.full(nv, -1, dtype=np.int64)
     screwed = joints == "screwed"
-    if screwed:  # every wall end its own axis: the walls meet at the vertex only, and through the joint body
-        verts = [np.asarray(net.vertices, float)]
-        end_vertex = np.full(len(ends), -1, dtype=np.int64)
-        n_next = nv
+    planarity = np.asarray(walls.planarity, dtype=float)
+    twisted = _twisted(walls)
+    if screwed:  # every wall its own ends, a ply thickness short of the axes (module docstring)
+        vertices, faces, axis_bottom = _gapped_walls(net, edges, corners, twisted, shared, ref,
+                                                     gap=float(walls.thickness))
     else:
         axis_bottom[shared] = nv + np.arange(int(shared.sum()))
         verts = [np.asarray(net.vertices, float), ref[shared]]
         n_next = nv + int(shared.sum())
         end_vertex = np.where(shared[ends], axis_bottom[ends], -1)
-    open_ends = np.flatnonzero(end_vertex < 0)
-    end_vertex[open_ends] = n_next + np.arange(open_ends.size)  # walls not on a shared axis
-    verts.append(bottoms[open_ends])
-    if screwed:  # an axis whose walls agree on it: its first wall's own bottom (a place, not a shared node)
-        first = np.full(nv, -1, dtype=np.int64)
-        first[ends[::-1]] = end_vertex[::-1]
-        axis_bottom[shared] = first[shared]
-    vertices = np.concatenate(verts)
-    ne = len(edges)
-    bot_i, bot_j = end_vertex[:ne], end_vertex[ne:]
-
-    # ---- wall faces: planar quads, twisted walls as two triangles
-    planarity = np.asarray(walls.planarity, dtype=float)
-    twisted = _twisted(walls)
-    faces = [list(f) for f in net.faces]
-    for e, (i, j) in enumerate(edges):
-        if twisted[e]:
-            faces += [[i, j, bot_j[e]], [i, bot_j[e], bot_i[e]]]
-        else:
-            faces.append([i, j, bot_j[e], bot_i[e]])
+        open_ends = np.flatnonzero(end_vertex < 0)
+        end_vertex[open_ends] = n_next + np.arange(open_ends.size)  # walls not on a shared axis
+        verts.append(bottoms[open_ends])
+        vertices = np.concatenate(verts)
+        ne = len(edges)
+        bot_i, bot_j = end_vertex[:ne], end_vertex[ne:]
+        # ---- wall faces: planar quads, twisted walls as two triangles
+        faces = [list(f) for f in net.faces]
+        for e, (i, j) in enumerate(edges):
+            if twisted[e]:
+                faces += [[i, j, bot_j[e]], [i, bot_j[e], bot_i[e]]]
+            else:
+                faces.append([i, j, bot_j[e], bot_i[e]])
     wall_edge = wall_face_edges(walls)
     mesh = PolyMesh.from_faces(vertices, faces)
+    ne = len(edges)
 
     # ---- thickness, plies, materials with the holes smeared
     interior = net.edge_face_count[np.asarray(_edge_index(net, edges))] == 2
@@ -315,8 +321,8 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None, jo
            f"{_mm(2 * t_w)} mm inside where two boxes' plies are bolted face to face, {_mm(t_w)} mm "
            "on the boundary, as fabricated")
         + "), meshed as one folded plate: panels and walls share the nodes of every edge"
-        + ((f"; every wall end has its own nodes on its node axis, the walls of a vertex meeting at the vertex "
-            f"(a point shared with the panels) and through the printed joint: a rigid body held by the springs of "
+        + ((f"; every wall stops {_mm(t_w)} mm (a ply thickness, as the mitred plies do) short of each node axis, so "
+            "the walls of a vertex meet only through the panels and the printed joint: a rigid body held by the springs of "
             f"its {bodies.n_screws} fitted screws (lateral {bodies.k_lateral / 1e3:.3g} N/mm, EN 1995-1-1 K_u"
             + (f" x {slip_factor:g}" if slip_factor != 1 else "") + ", an assumption for PETG on plywood; axial "
             "the same, assumed), carrying its weight. The joints' mass "
@@ -361,8 +367,61 @@ def panel_boxes(fab, *, wall_plies: int = 2, joint_mass: float | None = None, jo
     return PanelBoxes(
         structure=structure, net=net, wall_edge=_ro(wall_edge), axis_bottom=_ro(axis_bottom),
         wall_thickness=_ro(wall_t.astype(float)), joint_mass_kg=_ro(jm), masses=masses,
-        diagnostics=diagnostics, joints=joints,
+        diagnostics=diagnostics, joints=joints, wall_corners=_ro(_corners_by_net_edge(net, edges, corners)),
     )
+
+
+def _corners_by_net_edge(net: PolyMesh, edges: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """(E, 4, 3) the fabrication's wall quad of every net edge (i, j) as v_i, v_j, v_j - h a_j, v_i - h a_i."""
+    out = np.asarray(corners, float)[np.argsort(_edge_index(net, edges))].copy()
+    flip = np.asarray(net.edges)[:, 0] != np.asarray(edges)[np.argsort(_edge_index(net, edges)), 0]
+    out[flip] = out[flip][:, [1, 0, 3, 2]]
+    return out
+
+
+def _gapped_walls(net, edges, corners, twisted, shared, ref, *, gap: float):
+    """Vertices and faces of panel boxes whose walls stop ``gap`` short of every node axis (screwed joints).
+
+    Every wall is its fabrication quad moved ``gap`` in from each end along its edge (its end lines parallel
+    to the axes, so a planar wall stays planar); every panel edge gets the wall's two top corners, so the
+    panel and the wall share the edge between them and the panels alone the ``gap`` next to each vertex.
+    The axes' bottoms are kept as vertices no face uses (where the joint bodies sit and the box
+    sub-model cuts). Returns (vertices, faces, axis_bottom).
+    """
+    V = np.asarray(net.vertices, float)
+    nv, ne = len(V), len(edges)
+    u = V[edges[:, 1]] - V[edges[:, 0]]
+    length = np.linalg.norm(u, axis=1)
+    short = np.flatnonzero(length <= 4.0 * gap)
+    if short.size:
+        e = int(short[0])
+        raise InputError(f"edge {e} is {length[e]:.4g} m long: with screwed joints its wall stops {gap:.4g} m (a "
+                         "ply thickness) short of each node axis and needs at least 4 of them; use joints = 'rigid' "
+                         "or a form with longer edges")
+    u /= length[:, None]
+    top = np.stack([V[edges[:, 0]] + gap * u, V[edges[:, 1]] - gap * u], axis=1)  # (E, 2, 3)
+    bot = np.stack([corners[:, 3] + gap * u, corners[:, 2] - gap * u], axis=1)
+    top_id = nv + np.arange(2 * ne).reshape(ne, 2)
+    bot_id = nv + 2 * ne + np.arange(2 * ne).reshape(ne, 2)
+    axis_bottom = np.full(nv, -1, dtype=np.int64)
+    axis_bottom[shared] = nv + 4 * ne + np.arange(int(shared.sum()))
+    vertices = np.concatenate([V, top.reshape(-1, 3), bot.reshape(-1, 3), ref[shared]])
+    lookup = {(int(a), int(b)): e for e, (a, b) in enumerate(edges)}
+    faces = []
+    for f in net.faces:
+        loop = [int(x) for x in f]
+        new = []
+        for a, b in zip(loop, loop[1:] + loop[:1]):
+            e = lookup.get((a, b))
+            ea = 0 if e is not None else 1
+            e = e if e is not None else lookup[(b, a)]
+            new += [a, int(top_id[e, ea]), int(top_id[e, 1 - ea])]
+        faces.append(new)
+    for e in range(ne):
+        t0, t1 = (int(x) for x in top_id[e])
+        b0, b1 = (int(x) for x in bot_id[e])
+        faces += [[t0, t1, b1], [t0, b1, b0]] if twisted[e] else [[t0, t1, b1, b0]]
+    return vertices, faces, axis_bottom
 
 
 def _joint_bodies(fab, net, joint_vertex, jm, axis_ref, wall_edge, nf, *, k_lateral, slip_factor):

@@ -69,7 +69,7 @@ def _pieces(boxes, v: int, R: float, arc_step: float):
     polys, src, cuts = [], [], []
     n = mesh.face_normals
     for f in range(nf):
-        loop = list(mesh.faces[f])
+        loop = list(net.faces[f])  # the net's panel (the structure's may carry its walls' corners too)
         if v not in loop:
             continue
         i = loop.index(v)
@@ -78,9 +78,35 @@ def _pieces(boxes, v: int, R: float, arc_step: float):
         polys.append(ids)
         src.append(f)
         cuts += seg
+    screwed = getattr(boxes, "screwed", False)
     for k, e in enumerate(np.asarray(boxes.wall_edge)):
         f = nf + k
         loop = list(mesh.faces[f])
+        if screwed:  # the walls stop short of the axis: the sub-model's wall is the fabrication's quad to it
+            if v not in net.edges[e]:
+                continue
+            if len(loop) != 4:
+                raise InputError(f"the wall of edge {e} at vertex {v} is twisted (meshed as two triangles); the box "
+                                 "sub-model needs planar walls (exact node axes)")
+            c = np.asarray(boxes.wall_corners[e], float)
+            first = int(net.edges[e][0]) == v
+            w = int(net.edges[e][1] if first else net.edges[e][0])
+            b_at, bw_at = (c[3], c[2]) if first else (c[2], c[3])
+            if np.linalg.norm(b_at - mesh.vertices[b]) > tol:
+                raise InputError(f"the walls at vertex {v} do not meet on one axis; the box sub-model needs a shared axis")
+            L = float(np.linalg.norm(mesh.vertices[w] - centre))
+            pt = top_point(w)
+            pb = len(verts)
+            verts.append(mesh.vertices[b] + (R / L) * (bw_at - b_at))
+            poly = [0, pt, pb, 1] if first else [pt, 0, 1, pb]  # v_i, v_j, bottom_j, bottom_i of the net edge
+            i0 = mesh.vertices[net.edges[e][0]]
+            i1 = mesh.vertices[net.edges[e][1]]
+            # the structure's wall runs the other way round: keep its orientation
+            same = np.linalg.norm(mesh.vertices[loop[0]] - i0) < np.linalg.norm(mesh.vertices[loop[0]] - i1)
+            polys.append(poly if same else poly[::-1])
+            src.append(f)
+            cuts.append((verts[pt], verts[pb]))
+            continue
         if v not in loop:
             continue
         # the wall's bottom at the axis: the shared one (rigid joints), or its own at the same place (screwed:

@@ -162,6 +162,8 @@ class BoxCuts:
         interior = net.edge_face_count == 2
         wall_el = np.flatnonzero(is_wall & interior[np.maximum(edge_of_el, 0)])
         line_of_node[conn[wall_el].ravel()] = np.repeat(edge_of_el[wall_el], conn.shape[1])
+        if self.screwed:  # the panels alone join across the edge next to each vertex (the walls stop short)
+            self._panel_edge_nodes(line_of_node, conn, part, nodes, interior, tol)
         line_of_node[joint_of_node >= 0] = -1
         self.line_of_node = line_of_node
         self.edge = np.flatnonzero(interior)
@@ -171,6 +173,21 @@ class BoxCuts:
         self.edge_centre = np.asarray(bolt_centres, float)[self.edge]
         self.nodes = nodes
         self.tol = tol
+
+    def _panel_edge_nodes(self, line_of_node, conn, part, nodes, interior, tol) -> None:
+        """Nodes of the panels on an interior net edge (off its wall) join that edge's line."""
+        net = self.boxes.net
+        nf = net.n_faces
+        pan = np.unique(conn[part < nf])
+        free = pan[line_of_node[pan] < 0]
+        x = nodes[free]
+        V = np.asarray(net.vertices, float)
+        for e in np.flatnonzero(interior):
+            a, b = V[net.edges[e, 0]], V[net.edges[e, 1]]
+            ab = b - a
+            s = np.clip((x - a) @ ab / float(ab @ ab), 0.0, 1.0)
+            on = np.linalg.norm(x - (a + s[:, None] * ab), axis=1) <= tol
+            line_of_node[free[on]] = e
 
     def forces(self, displacement: np.ndarray, rotation: np.ndarray, loads,
                reactions: np.ndarray | None = None, reaction_moments: np.ndarray | None = None) -> ConnectionForces:
@@ -316,7 +333,9 @@ class BoxCuts:
 
 
 def _wall_corners(boxes) -> np.ndarray:
-    """(E, 4, 3) the modelled wall of every net edge: v_i, v_j and its two axis bottoms."""
+    """(E, 4, 3) the wall of every net edge: v_i, v_j and its two axis bottoms (the fabrication's quad)."""
+    if getattr(boxes, "wall_corners", None) is not None:
+        return np.asarray(boxes.wall_corners, float)
     st = boxes.structure
     nf = boxes.net.n_faces
     out = np.zeros((boxes.net.n_edges, 4, 3))

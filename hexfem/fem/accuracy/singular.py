@@ -68,7 +68,8 @@ class SingularSet:
         'reflex-corner' (a part's interior angle above 180 degrees, on the boundary or where
         folded parts join), 'wall-bottom' (the free bottom edges of three or more walls meet
         at a node axis), 'wall-end' (the bottoms of two walls meet at an axis: the ends of the
-        walls along the boundary) or 'point-load'.
+        walls along the boundary; or the top corner of a wall that stops short of its node
+        axis, screwed joints, where its attachment to the panel ends) or 'point-load'.
     radius : float
         Radius in m of the disc excluded around every point from the stress quantity.
     exponents : (k,) float, optional
@@ -208,6 +209,17 @@ def _axis_bottoms(mesh, wall: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return bottom, n_walls
 
 
+def _free_wall_tops(mesh, wall: np.ndarray) -> np.ndarray:
+    """Vertices where a wall's top edge, shared with a panel, ends at a free end edge of the wall
+    (the walls of screwed panel boxes stop short of the node axes: the end of a line attachment)."""
+    on_panel = np.zeros(mesh.n_vertices, dtype=bool)
+    on_panel[np.concatenate([mesh.faces[f] for f in np.flatnonzero(~wall)])] = True
+    free = mesh.boundary_edge_mask & (np.bincount(mesh.halfedge_edge, weights=wall[mesh.halfedge_face],
+                                                  minlength=mesh.n_edges) > 0)
+    ends = np.unique(mesh.edges[free].ravel())
+    return ends[on_panel[ends]]
+
+
 def singular_set(structure: Structure, supports, loads: Loads, *, radius: float | None = None) -> SingularSet:
     """The points of ``structure`` where stresses are singular (see :mod:`hexfem.fem.accuracy`).
 
@@ -313,6 +325,9 @@ def singular_set(structure: Structure, supports, loads: Loads, *, radius: float 
         for kind, sel in (("wall-bottom", n_walls >= 3), ("wall-end", n_walls == 2)):
             if np.any(sel):
                 add(full.vertices[bottom[sel]], kind)
+        free_tops = _free_wall_tops(full, walls)
+        if free_tops.size:  # walls stopping short of the axes (screwed joints): their line attachment ends there
+            add(full.vertices[free_tops], "wall-end")
     if len(loads.point_loads):
         add(np.asarray(loads.point_loads, float)[:, :3], "point-load")
     if pts:
