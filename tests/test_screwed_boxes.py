@@ -148,3 +148,23 @@ def test_the_box_submodel_runs_on_the_screwed_model(screwed):
     sub = box_joint_submodel(boxes, res, 1, mesh_size=0.012)
     assert "rigid junction" in sub.summary["contains"]
     assert sub.summary["equilibrium_error"] < 1e-6
+
+
+def test_the_walls_free_top_corners_are_singular_points(screwed):
+    # a wall stopping short of its axis: its attachment to the panel ends at its top corner, t_w from
+    # the vertex along the edge (a clamped-free corner: Williams 1952). 7 walls: 14 such points.
+    from hexfem.fem.accuracy.singular import singular_set
+
+    fab, boxes, _ = screwed
+    net = boxes.net
+    t_w = float(fab.parts.walls.thickness)
+    s = singular_set(boxes.structure, [parse_support(net, "x=0:clamped")], Loads())
+    got = np.sort(s.points[s.kinds == "wall-end"], axis=0)
+    V = net.vertices
+    want = []
+    for i, j in net.edges:
+        u = (V[j] - V[i]) / np.linalg.norm(V[j] - V[i])
+        want += [V[i] + t_w * u, V[j] - t_w * u]
+    want = np.sort(np.asarray(want), axis=0)
+    assert len(got) == 14
+    np.testing.assert_allclose(got, want, atol=1e-12)

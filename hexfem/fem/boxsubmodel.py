@@ -274,8 +274,9 @@ def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=N
         + (", ".join(f"{c} {k} hole{'s' if c != 1 else ''}" for k, c in kinds.items()) or "no hole")
         + " of the fabrication modelled (those clear of the cut band), walls tied to the panels at the "
         f"T-junctions and to each other at the axis ({int(tied.sum())} tied nodes); the printed joint itself is "
-        + ("not modelled (the global model's joint is a rigid body on the screws' springs, each wall its own "
-           "axis; here the walls are joined on the axis, a rigid junction: stiffer there than the global model)"
+        + ("not modelled (the global model's joint is a rigid body on the screws' springs, its walls stopping a "
+           "ply short of the axis; here the walls are the fabrication's quads joined on the axis, a rigid junction: "
+           "stiffer there than the global model)"
            if getattr(boxes, "screwed", False) else
            "not modelled (rigid in the global model: the walls meet on their axis)")
         + "; boundary: the global shell's "
