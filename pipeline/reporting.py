@@ -609,16 +609,26 @@ def _assumptions_section(run: Run, out: Path, view_size) -> Section:
     s = an.summary
     st = s["structure"]
     mats = st["materials"]
+    screwed = s.get("boxes", {}).get("joints_model") == "screwed"
     walls = ("panels only (walls and joints are not part of the analysed structure)" if "boxes" not in s else
-             "the walls as plates on the node axes and the joints as rigid nodes with their mass (the panel boxes)")
+             "the walls as plates on the node axes, each stopping a ply short of the axes, and the joints as rigid "
+             "bodies with their mass on the springs of their fitted screws (EN 1995-1-1 slip moduli; the panel "
+             "boxes, joints = 'screwed')" if screwed else
+             "the walls as plates on the node axes and the joints as rigid nodes with their mass (the panel boxes, "
+             "joints = 'rigid')")
     text = (
         "Modelled: every panel as a flat plate of its thickness (" + s["model"] + "), " + walls + "; panels "
-        "joined rigidly along their shared edges (the printed joints and bolts are taken as stiff enough to "
-        "transmit moments and forces); linear elastic, isotropic material (plywood's orthotropy is not "
+        + ("joined rigidly along their shared edges (the bolts are taken as stiff enough to transmit moments and "
+           "forces); linear" if screwed else
+           "joined rigidly along their shared edges (the printed joints and bolts are taken as stiff enough to "
+           "transmit moments and forces); linear")
+        + " elastic, isotropic material (plywood's orthotropy is not "
         "modelled: its mean stiffness), small deflections; supports as given ("
         + ", ".join(x["label"] for x in s["supports"]) + "). "
-        "Not modelled: joint flexibility and slip, bolt holes (see the joint check), the grain directions "
-        "(strengths: the lower of the two directions, principal stresses regardless of direction), creep "
+        + ("Not modelled: the bolts' slip, the cups' own deformation, bolt holes (see the joint check), the grain "
+           "directions " if screwed else "Not modelled: joint flexibility and slip, bolt holes (see the joint check), "
+           "the grain directions ")
+        + "(strengths: the lower of the two directions, principal stresses regardless of direction), creep "
         "(k_def: the deflection is instantaneous), geometric nonlinearity and imperfections (buckling is a "
         "linear bifurcation analysis, checked with a margin), dynamic effects. Stresses at singular points "
         "(supports' ends, re-entrant corners, point loads) are shown, not checked.")
@@ -884,6 +894,9 @@ def _compare_section(run: Run, out: Path, view_size) -> Section | None:
                   "-" if r["in_sequence"] else ("yes" if r["on_front"] else "no"))
                  for r in cmp.rows + [c])
     diff = cmp.model_difference
+    rigid_note = (" The uniform shells and tetrahedra analyse the boxes with rigid joints (the solid model has no "
+                  "screwed joints), the chosen sequence the screwed ones: their difference includes the joints'."
+                  if run.outputs["fem"].summary.get("boxes", {}).get("joints_model") == "screwed" else "")
     text = ("Uniform flat shells (MITC4) and quadratic tetrahedra (TetP2, one layer through the thickness) "
             "on the same problem beside the chosen graded shell sequence. Each model's error is taken against "
             "its own limit, the discretisation error a tolerance controls (the shell's: the chosen sequence "
@@ -895,7 +908,7 @@ def _compare_section(run: Run, out: Path, view_size) -> Section | None:
                       f"{fmt(100 * v)} % (the model error). " for k, v in diff.items())
             + "".join(f"The solid's {_SHORT[k.rsplit('_', 1)[0]]} does not converge on its meshes: its errors are "
                       "taken against the shell's limit. " for k in cmp.references.get("solid", {}) if k not in diff)
-            + f"The chosen mesh is {'on' if c['on_front'] else 'not on'} the front.")
+            + f"The chosen mesh is {'on' if c['on_front'] else 'not on'} the front." + rigid_note)
     return Section("Models: speed against error", text=text, tables=(("runs", header, rows),),
                    figures=(Figure("fig_models.png", "Error against wall time and DOFs for each model; "
                                    "star: the chosen mesh"),))

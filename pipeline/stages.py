@@ -280,6 +280,9 @@ def _compare(p: dict, inputs: dict):
         return None
     from hexfem.fem.compare import compare_models
 
+    if p.get("walls") and p.get("joints") == "screwed":
+        # the solid model has no screwed joints: the study compares the models on the rigid-joint boxes
+        p = dict(p, joints="rigid")
     structure, supports, loads = fem_problem(p, inputs["grid"], inputs["planarize"].mesh)
     loads = analysed_loads(p, structure, loads)
     return compare_models(structure, supports, loads, inputs["fem"].targeted, progress=log.info,
