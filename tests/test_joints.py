@@ -239,9 +239,10 @@ def test_cli_analyze_walls_checks_the_joints(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rc = main(["analyze", str(path), "-o", str(out), "--walls", "0.1", "--supports", "x=0:clamped",
-                   "--mesh-size", "0.05", "--joint-mass", str(JOINT_KG), "-q"])
+                   "--mesh-size", "0.05", "--joint-mass", str(JOINT_KG), "--joints", "rigid", "-q"])
     assert rc == 0
     joints = json.loads((out / "results.json").read_text())["joints"]
+    assert joints["joints_model"] == "rigid"
     g = joints["governing"]
     assert g["vertex"] in (1, 4) and 0 < g["utilisation"]
     assert joints["by_combination"][g["combination"]]["joint_statics_error"] < 1e-10

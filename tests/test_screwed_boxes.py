@@ -168,3 +168,32 @@ def test_the_walls_free_top_corners_are_singular_points(screwed):
     want = np.sort(np.asarray(want), axis=0)
     assert len(got) == 14
     np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_cli_analyze_walls_screwed_by_default(tmp_path):
+    import json
+    import warnings
+
+    from hexfem.net.io import write_obj
+    from pipeline.cli import main
+
+    v = np.array([[0, 0, 0], [A, 0, 0], [2 * A, 0, 0], [0, A, 0], [A, A, 0], [2 * A, A, 0]], float)
+    path = tmp_path / "pair.obj"
+    write_obj(path, PolyMesh.from_faces(v, [[0, 1, 4, 3], [1, 2, 5, 4]]))
+    out = tmp_path / "res"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rc = main(["analyze", str(path), "-o", str(out), "--walls", "0.1", "--supports", "x=0:clamped",
+                   "--mesh-size", "0.05", "--joint-mass", str(JOINT_KG), "-q"])
+    assert rc == 0
+    res = json.loads((out / "results.json").read_text())
+    joints = res["joints"]
+    assert joints["joints_model"] == "screwed"
+    g = joints["governing"]
+    assert joints["by_combination"][g["combination"]]["joint_statics_error"] < 1e-10
+    # the joint at a free corner (vertex 2) hangs on box 1's screws: they pass on its weight
+    (rec,) = [r for r in joints["joints"] if r["vertex"] == 2]
+    (box,) = rec["boxes"]
+    np.testing.assert_allclose(box["force_n"], -JOINT_KG * np.asarray(Loads().gravity), atol=1e-9)
+    # bad input: one clear line, exit 2
+    assert main(["analyze", str(path), "-o", str(tmp_path / "r2"), "--joints", "rigid", "-q"]) == 2
