@@ -5,7 +5,9 @@ shared out to the bolts of each bolted wall pair and to the screws by which each
 joint (:func:`hexfem.fem.connections.bolt_forces`, :func:`~hexfem.fem.connections.screw_forces`)
 and checked against their design resistances (:mod:`hexfem.fem.connections`). A joint's
 utilisation is the largest of its screws' and of the bolts nearest to it on its edges; the
-check is the largest over all joints and combinations.
+check is the largest over all joints and combinations. With screwed joints (:mod:`hexfem.fem.screwed`)
+every screw's force is its spring's force in the global solution, checked against the same PETG
+bearing resistance; the bolt lines are cut as with rigid joints.
 """
 
 from __future__ import annotations

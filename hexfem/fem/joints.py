@@ -24,6 +24,13 @@ The forces the connections carry are recovered from it by cutting it into free b
   ``-sum_n g_b(n)`` into the joint (moment about the vertex); the joint's free body balances
   these with the loads lumped on its nodes (its weight).
 
+With **screwed joints** (``PanelBoxes.joints == 'screwed'``, :mod:`hexfem.fem.screwed`) the walls stop
+short of the axes and each joint is a rigid body on its screws' springs: what a box passes into a
+joint is the sum of its screws' spring forces (their moment about the vertex), each spring's force
+acting on its box's ply at the nodes of the element holding it (a force on that box in the cuts);
+a bolt line is then the wall's nodes and the panels' nodes beside it on the edge; the joint nodes
+are the vertices alone, where the panels' corners meet (``point_*``: what each box passes there).
+
 These are resultants over a whole cut (a bolt line, an axis), integrals of the stress field,
 so they converge with the mesh although the stress at an axis bottom does not (a singular
 point). The connections are checked in :mod:`hexfem.fem.connections`.
