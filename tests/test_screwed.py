@@ -176,3 +176,16 @@ def test_a_joint_on_too_few_screws_is_refused():
     with pytest.raises(InputError, match="stiffnesses must be positive"):
         _joint(SCREWS, (0.3, 0, -0.1), 1.0, 0.0)
     _joint(SCREWS[:3], (0.3, 0, -0.1), 1.0, 1e6)  # three not on one line: a body held in all six DOFs
+
+
+def test_a_pilot_beyond_its_wall_acts_at_the_walls_nearest_point():
+    # the plate ends at x = 0.4; a pilot at x = 0.41 (10 mm beyond its end) is held at the nearest
+    # point of the plate's elements, 10 mm away, and the others inside it at 0 (mesh-independent)
+    from hexfem.fem.meshing import mesh_parts
+
+    mesh, mat = _plate(2e11, 0.02)
+    pts = [*SCREWS[:3], (0.41, 0.0, -0.1)]
+    st = Structure(mesh, 0.02, 0, (mat,), PART_WALL, joint_bodies=_joint(pts, (0.3, 0, -0.1), 1.0, 1e6))
+    for h in (0.05, 0.013):
+        op = shell_operator(st, mesh_parts(st.mesh, mesh_size=h))
+        np.testing.assert_allclose(op.springs.outside_m, [0, 0, 0, 0.01], atol=1e-9)

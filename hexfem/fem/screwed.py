@@ -308,7 +308,8 @@ def _locate(joints: ScrewedJoints, surface, frames: np.ndarray, *, near: int = 2
     and how far outside its wall the point lies (0 inside; m).
 
     Candidates are the ``near`` elements whose centres are nearest (of the screw's wall faces);
-    a screw none of whose candidates lies on its wall is looked up among all of its wall's elements.
+    a screw none of whose candidates holds it is looked up among all of its wall's elements (a
+    point beyond its wall: the nearest point of the wall's elements).
     """
     from scipy.spatial import cKDTree
 
@@ -325,13 +326,19 @@ def _locate(joints: ScrewedJoints, surface, frames: np.ndarray, *, near: int = 2
     best = np.argmin(err, axis=1)
     el = cand[np.arange(S), best]
     q = xi[np.arange(S), best]
-    for s in np.flatnonzero(~ok.any(axis=1)):  # no candidate on its wall: all of the wall's elements
+    # no candidate on its wall, or none holding the point: all of the wall's elements
+    for s in np.flatnonzero(~ok.any(axis=1) | (err[np.arange(S), best] > 1e-9)):
         mine = np.flatnonzero(np.isin(part, joints.faces[s][joints.faces[s] >= 0]))
         if mine.size == 0:
             raise InputError(f"screw {s} of the joint at vertex {int(joints.vertex[joints.joint[s]])}: its wall "
                              "has no elements")
         x1 = _inverse_bilinear(X, conn, part, frames, mine[None, :], joints.point[s:s + 1], iterations)[0]
-        b = int(np.argmin(np.max(np.abs(x1), axis=1)))
+        # the element holding the point, else (a pilot beyond its modelled wall) the nearest one
+        e1 = np.max(np.abs(x1), axis=1) - 1.0
+        if e1.min() > 1e-9:
+            ends = np.einsum("cm,cmi->ci", _bilinear(np.clip(x1, -1.0, 1.0)), X[conn[mine]])
+            e1 = np.linalg.norm(ends - joints.point[s], axis=1)
+        b = int(np.argmin(e1))
         el[s], q[s] = mine[b], x1[b]
     q = np.clip(q, -1.0, 1.0)
     shape = _bilinear(q)
