@@ -51,6 +51,8 @@ def _pieces(boxes, v: int, R: float, arc_step: float):
         raise InputError(f"the walls at vertex {v} do not meet on one axis; the box sub-model needs a shared axis")
     centre = mesh.vertices[v]
     verts = [centre, mesh.vertices[b]]
+    lo, hi = mesh.bounding_box
+    tol = 1e-9 * (float(np.max(hi - lo)) or 1.0)
     top = {}
 
     def top_point(w):
@@ -67,7 +69,7 @@ def _pieces(boxes, v: int, R: float, arc_step: float):
     polys, src, cuts = [], [], []
     n = mesh.face_normals
     for f in range(nf):
-        loop = list(mesh.faces[f])
+        loop = list(net.faces[f])  # the net's panel (the structure's may carry its walls' corners too)
         if v not in loop:
             continue
         i = loop.index(v)
@@ -76,21 +78,51 @@ def _pieces(boxes, v: int, R: float, arc_step: float):
         polys.append(ids)
         src.append(f)
         cuts += seg
+    screwed = getattr(boxes, "screwed", False)
     for k, e in enumerate(np.asarray(boxes.wall_edge)):
         f = nf + k
         loop = list(mesh.faces[f])
+        if screwed:  # the walls stop short of the axis: the sub-model's wall is the fabrication's quad to it
+            if v not in net.edges[e]:
+                continue
+            if len(loop) != 4:
+                raise InputError(f"the wall of edge {e} at vertex {v} is twisted (meshed as two triangles); the box "
+                                 "sub-model needs planar walls (exact node axes)")
+            c = np.asarray(boxes.wall_corners[e], float)
+            first = int(net.edges[e][0]) == v
+            w = int(net.edges[e][1] if first else net.edges[e][0])
+            b_at, bw_at = (c[3], c[2]) if first else (c[2], c[3])
+            if np.linalg.norm(b_at - mesh.vertices[b]) > tol:
+                raise InputError(f"the walls at vertex {v} do not meet on one axis; the box sub-model needs a shared axis")
+            L = float(np.linalg.norm(mesh.vertices[w] - centre))
+            pt = top_point(w)
+            pb = len(verts)
+            verts.append(mesh.vertices[b] + (R / L) * (bw_at - b_at))
+            poly = [0, pt, pb, 1] if first else [pt, 0, 1, pb]  # v_i, v_j, bottom_j, bottom_i of the net edge
+            i0 = mesh.vertices[net.edges[e][0]]
+            i1 = mesh.vertices[net.edges[e][1]]
+            # the structure's wall runs the other way round: keep its orientation
+            same = np.linalg.norm(mesh.vertices[loop[0]] - i0) < np.linalg.norm(mesh.vertices[loop[0]] - i1)
+            polys.append(poly if same else poly[::-1])
+            src.append(f)
+            cuts.append((verts[pt], verts[pb]))
+            continue
         if v not in loop:
             continue
-        if len(loop) != 4 or b not in loop:
+        # the wall's bottom at the axis: the shared one (rigid joints), or its own at the same place (screwed:
+        # the sub-model joins the walls on the axis, a rigid junction)
+        own = [q for q in loop if q != v and np.linalg.norm(mesh.vertices[q] - mesh.vertices[b]) <= tol]
+        if len(loop) != 4 or not own:
             raise InputError(f"the wall of edge {e} at vertex {v} is twisted (meshed as two triangles); the box "
                              "sub-model needs planar walls (exact node axes)")
+        bq = own[0]
         w = int(net.edges[e][1] if net.edges[e][0] == v else net.edges[e][0])
-        bw = next(q for q in loop if q not in (v, b, w))
+        bw = next(q for q in loop if q not in (v, bq, w))
         L = float(np.linalg.norm(mesh.vertices[w] - centre))
         pt = top_point(w)
         pb = len(verts)
         verts.append(mesh.vertices[b] + (R / L) * (mesh.vertices[bw] - mesh.vertices[b]))
-        polys.append([{v: 0, b: 1, w: pt, bw: pb}[q] for q in loop])
+        polys.append([{v: 0, bq: 1, w: pt, bw: pb}[q] for q in loop])
         src.append(f)
         cuts.append((verts[pt], verts[pb]))
     pieces = PolyMesh.from_faces(np.asarray(verts), polys)
@@ -242,7 +274,12 @@ def box_joint_submodel(boxes, global_result, vertex: int, *, loads=None, holes=N
         + (", ".join(f"{c} {k} hole{'s' if c != 1 else ''}" for k, c in kinds.items()) or "no hole")
         + " of the fabrication modelled (those clear of the cut band), walls tied to the panels at the "
         f"T-junctions and to each other at the axis ({int(tied.sum())} tied nodes); the printed joint itself is "
-        "not modelled (rigid in the global model: the walls meet on their axis); boundary: the global shell's "
+        + ("not modelled (the global model's joint is a rigid body on the screws' springs, its walls stopping a "
+           "ply short of the axis; here the walls are the fabrication's quads joined on the axis, a rigid junction: "
+           "stiffer there than the global model)"
+           if getattr(boxes, "screwed", False) else
+           "not modelled (rigid in the global model: the walls meet on their axis)")
+        + "; boundary: the global shell's "
         "displacement and rotation on the cut (panel arcs, wall sections), the region's own loads inside (the "
         "joint's weight not applied)")
     res = FemResult(
