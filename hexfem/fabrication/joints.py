@@ -25,7 +25,8 @@ from ..net.geometry import plane_fit, triangle_margin, unit
 from .holes import Holes, pilot_holes
 from ..net.polymesh import PolyMesh
 
-__all__ = ["Joints", "build_joints", "joint_clashes", "ply_of_screws", "screw_positions", "vertex_edges", "MAX_SCREWS_PER_WALL"]
+__all__ = ["Joints", "build_joints", "joint_clashes", "ply_of_screws", "screw_positions", "sharpest_corner_deg",
+           "thickest_shell", "vertex_edges", "MAX_SCREWS_PER_WALL"]
 
 #: Joint apertures sit at these fractions of the lateral edge from the apex, inset
 #: ``screw_edge_distance`` into the face: the aperture next to the face's first lateral edge
@@ -292,12 +293,42 @@ def _pyramids(mesh: PolyMesh, n_vertex, g, k: int, real: int, offs, eids, others
     inner_lat = unit(np.cross(q - q_apex[:, None], np.roll(q, -1, axis=1) - q_apex[:, None]))
     bad = (height_inner <= 0) | (np.einsum("gkj,gkj->gk", inner_lat, nl) <= 0.5).any(axis=1)
     if np.any(bad):
-        j = int(g[np.flatnonzero(bad)[0]])
+        i = int(np.flatnonzero(bad)[0])
+        j = int(g[i])
+        fits = f"at most {thickest_shell(apex[i:i + 1], p[i:i + 1])[0] * 1e3:.3g} mm fits there, " if k == 3 else ""
         raise InputError(
-            f"joint_thickness={thickness!r} m is too large for the joint at vertex {j}; "
-            "use a thinner shell or a larger joint proportion/depth"
+            f"joint_thickness={thickness!r} m is too large for the joint at vertex {j} (and {int(bad.sum()) - 1} "
+            f"more joints with {real} edges): the inward offset of its cup's faces leaves no room inside ({fits}its "
+            f"sharpest panel corner is {sharpest_corner_deg(vec[i:i + 1, eg[i] >= 0], n[i:i + 1])[0]:.3g} deg); "
+            "use a thinner shell, a larger joint proportion/depth, or a form without such sharp corners"
         )
     return eg, nl, apex, p, q_apex, q
+
+
+def thickest_shell(apex: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(G,) the thickest shell [m] a three-sided cup (apex (G, 3), base corners (G, 3, 3)) can
+    take with room left inside: 3 V / (A_1 + A_2 + A_3), V the tetrahedron's volume and A_s its
+    lateral faces' areas.
+
+    The cavity's faces are parallel to the cup's, so it is the cup scaled about the point O of
+    the base plane equidistant (delta) from the three lateral planes, by 1 - t / delta; the three
+    pyramids from O over the lateral faces fill the cup, V = delta (A_1 + A_2 + A_3) / 3. The
+    cavity is empty at t >= delta."""
+    a = p - apex[:, None, :]
+    vol = np.abs(np.einsum("gj,gj->g", a[:, 0], np.cross(a[:, 1], a[:, 2]))) / 6.0
+    area = 0.5 * np.linalg.norm(np.cross(a, np.roll(a, -1, axis=1)), axis=-1).sum(axis=1)
+    return 3.0 * vol / area
+
+
+def sharpest_corner_deg(vec: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """(G,) the smallest angle [deg] between two of the edges (G, m, 3) leaving a vertex, seen
+    along its node axis (G, 3): the sharpest panel corner at it (m >= 2)."""
+    flat = vec - np.einsum("gkj,gj->gk", vec, axis)[..., None] * axis[:, None, :]
+    u = unit(flat)
+    cos = np.einsum("gaj,gbj->gab", u, u)
+    m = vec.shape[1]
+    cos[:, np.arange(m), np.arange(m)] = -1.0
+    return np.degrees(np.arccos(np.clip(cos.max(axis=(1, 2)), -1.0, 1.0)))
 
 
 def _shells(mesh: PolyMesh, n_vertex, *, proportion, depth, thickness):
