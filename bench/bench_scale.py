@@ -22,15 +22,17 @@ larger n needs to get through fabrication (measured by running the stages up to 
   0.067 = 0.1 x 24 / 36 keeps the boxes' proportion to the edge) and
   ``fabricate.joint_thickness = 0.003`` (5 and 4 mm shells are too thick for the joint at
   vertex 28; 3 mm, about 5 mm x 24 / 36, fits).
-- n = 90: ``analysis.tol = analysis.stress_tol = 0.05`` (the goal's 5 %), ``fabricate.axes =
-  "average"`` (the exact boundary axes do not converge: boundary walls 0.103 out of plane per
-  metre after 50 iterations) - and then the joints still fail at every shell thickness tried
-  (1-3 mm: "too large for the joint at vertex 62 / 64"; wall height 0.027 m = 0.1 x 24 / 90),
-  so n = 90 stops at fabrication; the run records the message.
+- n = 90 with the default's details (``OVERRIDES[90]``: 27 mm walls, 2 mm shells, averaged axes)
+  does not fabricate: the joints are refused (vertex 62 / 64), and the exact boundary axes do not
+  converge (0.103 per metre after 50 iterations). Its own scene does:
+  ``--scene pipeline/scenes/pavilion-90.toml`` runs a scene file as it is (its own ``grid.n``, no
+  overrides): the span scaled with n, its form, walls and joints chosen by measurement (the
+  file's comments), tolerances 5 %.
 
 Writes bench/results/scale.json (runs of other n kept). Run:
 ``.venv/bin/python bench/bench_scale.py --n 36 --reference`` (12 minutes at a load average of 11 on
-2 cores: the run 610 s, the reference 102 s).
+2 cores: the run 610 s, the reference 102 s);
+``.venv/bin/python bench/bench_scale.py --scene pipeline/scenes/pavilion-90.toml`` (n = 90).
 """
 
 from __future__ import annotations
@@ -64,11 +66,11 @@ OVERRIDES = {
 GOAL_S = {36: 300.0, 90: 900.0}
 
 
-def scene_text(n: int, overrides) -> str:
-    """pavilion.toml with ``grid.n = n`` and ``overrides`` set (each key must exist in its section)."""
+def scene_text(n: int, overrides, base: Path = SCENE) -> str:
+    """``base`` (pavilion.toml) with ``grid.n = n`` and ``overrides`` set (each key must exist in its section)."""
     want = {("grid", "n"): str(n)} | {(s, k): v for s, k, v in overrides}
     lines, section, done = [], None, set()
-    for line in SCENE.read_text().splitlines():
+    for line in base.read_text().splitlines():
         m = re.match(r"\s*\[([^\]]+)\]\s*$", line)
         if m:
             section = m.group(1)
@@ -79,8 +81,15 @@ def scene_text(n: int, overrides) -> str:
         lines.append(line)
     missing = set(want) - done
     if missing:
-        raise SystemExit(f"bench_scale: {sorted(missing)} not found in {SCENE}")
+        raise SystemExit(f"bench_scale: {sorted(missing)} not found in {base}")
     return "\n".join(lines) + "\n"
+
+
+def scene_n(path: Path) -> int:
+    """The scene file's ``grid.n``."""
+    import tomllib
+
+    return int(tomllib.loads(path.read_text())["grid"]["n"])
 
 
 def fem_result(out: Path):
@@ -91,11 +100,13 @@ def fem_result(out: Path):
         return pickle.load(fh)
 
 
-def run_scene(n: int, work: Path) -> dict:
-    """``hexfem run`` of the default scene at n into a fresh folder; its figures."""
+def run_scene(n: int, work: Path, base: Path | None = None) -> dict:
+    """``hexfem run`` of the default scene at n (with :data:`OVERRIDES`), or of the scene file
+    ``base`` as it is (its own n), into a fresh folder; its figures."""
     work.mkdir(parents=True, exist_ok=True)
+    overrides = OVERRIDES.get(n, []) if base is None else []
     scene = work / f"pavilion_n{n}.toml"
-    scene.write_text(scene_text(n, OVERRIDES.get(n, [])))
+    scene.write_text(scene_text(n, overrides, SCENE if base is None else base))
     out = work / f"run_n{n}"
     if out.exists():
         raise SystemExit(f"bench_scale: {out} exists; give a fresh --work folder")
@@ -108,7 +119,8 @@ def run_scene(n: int, work: Path) -> dict:
     wall = time.perf_counter() - t0
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     row = {
-        "n": n, "overrides": {f"{s}.{k}": json.loads(v) for s, k, v in OVERRIDES.get(n, [])},
+        "n": n, "scene": (SCENE if base is None else base).name,
+        "overrides": {f"{s}.{k}": json.loads(v) for s, k, v in overrides},
         "exit_status": proc.returncode, "wall_s": wall, "goal_s": GOAL_S.get(n),
         "load_before": list(load_before), "load_after": list(os.getloadavg()),
         # the largest child so far (one run per n: run n alone for its own peak), CPU of this child only
@@ -182,17 +194,23 @@ def reference(row: dict, scene_file: Path) -> dict:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", default="36", help="grid.n values, comma separated (default 36; 90 stops at fabrication)")
+    ap.add_argument("--n", default="36", help="grid.n values of the default scene, comma separated (default 36; "
+                                             "90 stops at fabrication: use --scene pipeline/scenes/pavilion-90.toml)")
     ap.add_argument("--reference", action="store_true", help="also the finest mesh against one graded level further")
     ap.add_argument("--work", default="/tmp/bench_scale", help="folder for the scenes and runs (must be fresh per n)")
+    ap.add_argument("--scene", type=Path, help="a scene file run as it is (its own grid.n; --n ignored), e.g. "
+                                               "pipeline/scenes/pavilion-90.toml, instead of the default scene at --n")
     args = ap.parse_args(argv)
+    if args.scene is not None and not args.scene.is_file():
+        ap.error(f"--scene {str(args.scene)!r} is not a file")
     RESULTS.mkdir(exist_ok=True)
     path = RESULTS / "scale.json"
     old = {r["n"]: r for r in (json.loads(path.read_text()).get("runs", []) if path.is_file() else [])}
     work = Path(args.work)
-    for n in (int(x) for x in args.n.split(",")):
+    ns = [int(x) for x in args.n.split(",")] if args.scene is None else [scene_n(args.scene)]
+    for n in ns:
         print(f"pavilion at n = {n} (load {os.getloadavg()[0]:.1f})", flush=True)
-        row = run_scene(n, work)
+        row = run_scene(n, work, args.scene)
         if args.reference and "accuracy" in row:
             row["reference"] = reference(row, work / f"pavilion_n{n}.toml")
         row.pop("_work", None)
