@@ -301,8 +301,12 @@ class Factorization:
     def closed(self) -> bool:
         return self._lu is None and self._handle is None
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        """x with A x = b for b of shape (n,) or a block (n, k); the same shape as b."""
+    def solve(self, b: np.ndarray, *, refinement: int | None = None) -> np.ndarray:
+        """x with A x = b for b of shape (n,) or a block (n, k); the same shape as b.
+
+        ``refinement``: PARDISO's iterative refinement steps for this solve (None: the
+        factorisation's setting, see :func:`factorize`); SuperLU ignores it.
+        """
         b = np.asarray(b, dtype=np.float64)
         if b.shape[:1] != (self.n,) or b.ndim > 2:
             raise ValueError(f"right-hand side of shape {b.shape} for a matrix of size {self.n}")
@@ -310,8 +314,10 @@ class Factorization:
             return self._lu.solve(b)
         if self._handle is None:
             raise RuntimeError(f"this factorisation of the {self.what} is closed (or superseded through its cache)")
+        if refinement is None:
+            refinement = self._refinement
         iparm = self._handle.solver.iparm
-        iparm[7] = self._handle.refinement if self._refinement is None else self._refinement
+        iparm[7] = self._handle.refinement if refinement is None else refinement
         x = self._handle.call(33, self._upper, np.asfortranarray(b), self._threads)
         return np.asarray(x, dtype=np.float64).reshape(b.shape)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hexfem import linalg
 from hexfem.fem import Structure, parse_support
 from hexfem.fem.cases import faceted_cylinder, square, structured_rectangle, structured_square
 from hexfem.fem.combinations import Combination, LoadSet
@@ -203,6 +204,44 @@ def test_a_combination_proven_above_the_lowest_is_not_solved(right_order):
     else:
         assert out["c2"].load_factors[0] == pytest.approx(2 * lam1, rel=1e-8)
         assert len(out["c1"].info["shifts_refused"]) == 2
+
+
+@pytest.mark.skipif(not linalg.pardiso_available(), reason="pypardiso not installed")
+def test_shifted_factorisations_share_one_analysis_and_lanczos_solves_are_unrefined(monkeypatch):
+    # c2 = 0.5 c1 (lambda(c2) = 2 lambda(c1) by linearity). About 0 (no estimate): the Lanczos
+    # steps solve with K's factorisation without PARDISO's refinement, the load cases with MKL's
+    # default two steps. With estimates: c1 shifted below lambda_1 ([TG] 9.2, k = 4), c2 proven
+    # above it by one factorisation - K + sigma K_G and K + lambda_1 K_G share the pattern, so
+    # PARDISO analyses it once (twice in all, with K's: three without the cache) and factorises
+    # three times, and the shifted Lanczos steps are unrefined too
+    st, sup, ls1, surf, N_cr = _ss_square()
+    case = ls1.cases[0]
+    ls = LoadSet((case,), (Combination("c1", "uls", (("p", 1.0),)), Combination("c2", "uls", (("p", 0.5),))))
+    calls = []
+    call = linalg._Handle.call
+
+    def spy(self, phase, a, b, threads=None):
+        calls.append((id(self), phase, int(self.solver.iparm[7])))
+        return call(self, phase, a, b, threads)
+
+    monkeypatch.setattr(linalg._Handle, "call", spy)
+    plain = solve_load_set(st, sup, ls, surface=surf, buckling_modes=1, solver="pardiso").buckling
+    handles = {h for h, _, _ in calls}
+    assert len(handles) == 1 and [p for _, p, _ in calls].count(11) == 1  # K's alone
+    steps = [r for _, p, r in calls if p == 33]
+    assert steps[0] == 2 and sum(r == 0 for r in steps) == plain["c1"].iterations + plain["c2"].iterations
+    lam1 = plain["c1"].load_factors[0]
+    assert lam1 == pytest.approx(N_cr, rel=0.02)
+    calls.clear()
+    est = {"c1": (0.8 * N_cr, None, None), "c2": (1.6 * N_cr, None, None)}
+    out = solve_load_set(st, sup, ls, surface=surf, buckling_modes=1, solver="pardiso", buckling_estimates=est).buckling
+    phases = [p for _, p, _ in calls]
+    assert phases.count(11) == 2 and phases.count(22) == 3
+    k_handle = calls[0][0]
+    shifted = [r for h, p, r in calls if p == 33 and h != k_handle]
+    assert len(shifted) == out["c1"].iterations and set(shifted) == {0}
+    assert out["c1"].load_factors[0] == pytest.approx(lam1, rel=1e-8)
+    assert len(out["c2"].load_factors) == 0 and out["c2"].info["certified_above"] == pytest.approx(lam1, rel=1e-8)
 
 
 def test_chained_shift_from_another_combinations_mode():

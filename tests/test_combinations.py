@@ -127,9 +127,9 @@ def test_combinations_are_factored_sums_on_one_factorisation(dome, monkeypatch):
         def __init__(self, inner):
             self.inner = inner
 
-        def solve(self, b):
+        def solve(self, b, *, refinement=None):
             counts["rhs"] += 1 if np.ndim(b) == 1 else np.shape(b)[1]
-            return self.inner.solve(b)
+            return self.inner.solve(b, refinement=refinement)
 
         def close(self):
             self.inner.close()

@@ -162,6 +162,11 @@ def test_refinement_steps_per_factorisation():
             x = f.solve(b)
             assert int(f._handle.solver.iparm[6]) == steps
         assert np.abs(x - exact).max() <= 1e-9 * exact.max()
+    with linalg.factorize(a, method="pardiso") as f:  # per solve: an override that does not stay
+        for refinement, steps in ((0, 0), (None, 2), (0, 0), (None, 2)):
+            x = f.solve(b, refinement=refinement)
+            assert int(f._handle.solver.iparm[6]) == steps
+            assert np.abs(x - exact).max() <= 1e-9 * exact.max()
 
 
 def test_solid_solve_of_a_singular_stiffness_is_an_input_error():

@@ -34,6 +34,14 @@ as lambda / (lambda - sigma): measured on the default pavilion's boxes (35k DOFs
 lowest pair 263.5 / 266.9) 21 solves at sigma = 0.85 lambda_1 against 93 about 0. A shift at
 or above lambda_1 is found by the factorisation (not positive definite) and halved, up to
 :data:`SHIFT_TRIES` times, then the solve falls back to sigma = 0.
+
+Cost. Every Lanczos step is one solve; none uses PARDISO's iterative refinement (MKL's default
+of two steps per solve tripled its cost: 0.71 against 0.20 s CPU on the default pavilion's 331k
+DOFs, the solution 2e-11 apart) - ARPACK asks for the eigenvalues to ``tol`` and every pair is
+checked by its residual. The factorisations of K + sigma K_G of one mesh (every shift tried,
+every combination, the certificates) may share one :class:`hexfem.linalg.AnalysisCache`
+(``cache``): PARDISO orders and analyses their common pattern once, each later one is only
+refactorised numerically (the analysis is 40 % of a factorisation's CPU time at 331k DOFs).
 """
 
 from __future__ import annotations
@@ -158,7 +166,7 @@ def geometric_stiffness(op, u: np.ndarray) -> sp.csr_matrix:
 def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, name: str = "",
                     tol: float = 1e-8, maxiter: int | None = None, shift: float | None = None,
                     v0: np.ndarray | None = None, start_shift: float | None = None,
-                    K_free=None) -> BucklingResult:
+                    K_free=None, cache=None) -> BucklingResult:
     """The ``k`` smallest positive buckling load factors of the state ``u``.
 
     Parameters
@@ -190,6 +198,8 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
         (-v0^T K_G v0 <= 0).
     K_free : sparse, optional
         K[free][:, free] (CSR) when at hand (the caller factorised it), else taken from ``op``.
+    cache : hexfem.linalg.AnalysisCache, optional
+        For the factorisations of K + sigma K_G (module notes; the caller owns and closes it).
 
     Raises
     ------
@@ -228,14 +238,15 @@ def linear_buckling(op, u: np.ndarray, free: np.ndarray, factor, *, k: int = 4, 
     if shift is not None and not (np.isfinite(shift) and shift >= 0):
         raise InputError(f"buckling shift={shift!r} must be a finite load factor >= 0 (an estimate below lambda_1)")
     if shift:
-        shifted = _shifted(K, KG, factor, float(shift), k=k, name=name, tol=tol, maxiter=maxiter, v0=v0)
+        shifted = _shifted(K, KG, factor, float(shift), k=k, name=name, tol=tol, maxiter=maxiter, v0=v0,
+                           cache=cache)
         if shifted is not None:
             lam, phi, iterations, info = shifted
             if rho is not None:
                 info["shift_from_rayleigh_quotient"] = rho
             return _finish(op, K, KG, free, lam, phi, iterations, t0, k, name, info)
     start = factor.solves
-    Minv = LinearOperator((n, n), matvec=factor.solve, dtype=float)
+    Minv = LinearOperator((n, n), matvec=lambda b: factor.solve(b, refinement=0), dtype=float)
     A = -KG
 
     def run(which, m, limit):
@@ -298,7 +309,7 @@ def _best_start(K, KG, V):
 
 
 def certify_above(op, u: np.ndarray, free: np.ndarray, factor, bound: float, *, k: int = 1,
-                  name: str = "", K_free=None) -> BucklingResult | None:
+                  name: str = "", K_free=None, cache=None) -> BucklingResult | None:
     """A result without load factors when no load factor of the state ``u`` lies in (0, bound], else None.
 
     K + bound K_G positive definite (its Cholesky factorisation succeeds with no negative
@@ -306,7 +317,7 @@ def certify_above(op, u: np.ndarray, free: np.ndarray, factor, bound: float, *, 
     positive definite for every 0 <= lambda <= bound: nothing buckles there. One factorisation
     and no eigen-solve: a combination that cannot govern (another's lambda_1 = ``bound`` is
     below all of its own) is proven so without computing its factors; its result carries
-    ``bound`` as ``lower_bound`` (``governing``).
+    ``bound`` as ``lower_bound`` (``governing``). ``cache`` as for :func:`linear_buckling`.
     """
     from ..errors import SingularSystemError
     from .multiload import factorize
@@ -315,7 +326,7 @@ def certify_above(op, u: np.ndarray, free: np.ndarray, factor, bound: float, *, 
     KG = geometric_stiffness(op, u)[free][:, free].tocsr()
     K = op.K[free][:, free].tocsr() if K_free is None else K_free
     try:
-        shifted = factorize((K + float(bound) * KG).tocsr(), solver=factor.name)
+        shifted = factorize((K + float(bound) * KG).tocsr(), solver=factor.name, cache=cache, threads=factor.threads)
     except SingularSystemError:
         return None
     negative = shifted.negative
@@ -333,7 +344,7 @@ def certify_above(op, u: np.ndarray, free: np.ndarray, factor, bound: float, *, 
     })
 
 
-def _shifted(K, KG, factor, sigma, *, k, name, tol, maxiter, v0):
+def _shifted(K, KG, factor, sigma, *, k, name, tol, maxiter, v0, cache=None):
     """(lambda, phi, solves, info) of the shift-invert solve at sigma below lambda_1, or None.
 
     None when no shift of the :data:`SHIFT_TRIES` tried (sigma, sigma / 2, ...) gives a
@@ -348,7 +359,8 @@ def _shifted(K, KG, factor, sigma, *, k, name, tol, maxiter, v0):
     tried = []
     for _ in range(SHIFT_TRIES):
         try:
-            shifted = factorize((K + sigma * KG).tocsr(), solver=factor.name)
+            shifted = factorize((K + sigma * KG).tocsr(), solver=factor.name, cache=cache, refinement=0,
+                                threads=factor.threads)
         except SingularSystemError:  # not positive definite: lambda_1 <= sigma
             shifted = None
         if shifted is not None and shifted.negative != 0:  # SuperLU: inertia counted (or unknown: -1)

@@ -4,7 +4,7 @@
 (:mod:`hexfem.fem.multiload`: one factorisation), groups the reactions per foot, checks the
 design stresses on the quantity that converges (:mod:`hexfem.fem.checks`) and the linear
 buckling load factors (:mod:`hexfem.fem.buckling`). With several ULS combinations and a large
-mesh, every ULS combination is first screened on a coarse uniform mesh (SuperLU, one mode) and
+mesh, every ULS combination is first screened on a coarse uniform mesh (one mode) and
 only the governing one (and any within 10 % of it) is solved on the analysed mesh, shifted to
 :data:`SCREEN_SHIFT` of its screened load factor and started from its screened mode (a
 Cholesky factorisation of K + sigma K_G certifies that no load factor lies below the shift).
@@ -100,7 +100,7 @@ def _screen(structure, supports, load_set, *, mesh_size):
     from .multiload import solve_load_set
 
     surface = mesh_parts(structure.mesh, mesh_size=mesh_size)
-    out = solve_load_set(structure, supports, load_set, surface=surface, solver="splu", buckling_modes=1,
+    out = solve_load_set(structure, supports, load_set, surface=surface, buckling_modes=1,
                          buckling_chain=SCREEN_CHAIN)
     # a shift and a start for the analysed mesh where a positive load factor was found
     estimates = {n: (SCREEN_SHIFT * b.governing, surface.nodes, b.modes[0])

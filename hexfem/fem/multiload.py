@@ -20,20 +20,24 @@ from .combinations import LoadSet
 from .meshing import SurfaceMesh
 from .problem import Structure, Support
 from .results import FemResult
-from ..linalg import BACKWARD_LIMIT
+from ..linalg import BACKWARD_LIMIT, AnalysisCache
 from .solve import LinearSolve, available_solvers, check_rigid_modes
 from . import kept
 
-__all__ = ["Factor", "factorize", "LoadSetResult", "solve_load_set", "surface_of", "SPLU_MANY_SOLVES"]
+__all__ = ["Factor", "factorize", "LoadSetResult", "solve_load_set", "surface_of", "BUCKLING_ONE_THREAD"]
 
 log = logging.getLogger("hexfem")
 
-#: Below this many free DOFs, 'auto' takes SuperLU when a buckling analysis will call the
-#: factorisation a few hundred times: measured here at 15k DOFs, a SuperLU solve took 7-13 ms
-#: against 58-78 ms for pypardiso (which checks the matrix on every call), its factorisation
-#: 0.4-0.7 s against 1.0-1.3 s; above it PARDISO's factorisation wins (FEM-NOTES: 46.5 s
-#: against 6.9 s at 150k DOFs).
-SPLU_MANY_SOLVES = 50_000
+#: Below this many free DOFs the factorisations of a load set with a buckling analysis (which
+#: solves with them a few hundred times) run on one thread: between the Lanczos steps MKL's
+#: threads wait for each other, which a shared machine pays for. Measured on the default
+#: pavilion's buckling screen (5 ULS combinations, 7 factorisations, 115 solves; load 8 on the 2
+#: cores): 37k DOFs 13.8 s CPU (28 s wall) on one thread against 20.7 s (43 s) on both and 18.4 s
+#: (37 s) for SuperLU; 23k DOFs 9.2 s against SuperLU's 11.8 s (its solves 29 against 23 ms, its
+#: factorisations 0.5 against 0.15 s). An earlier measurement that preferred SuperLU below this
+#: size (15k DOFs: 7-13 ms against 58-78 ms a solve) timed PARDISO's solves with MKL's two steps
+#: of iterative refinement, which the Lanczos steps no longer take (:mod:`hexfem.fem.buckling`).
+BUCKLING_ONE_THREAD = 50_000
 
 
 class Factor:
@@ -51,9 +55,13 @@ class Factor:
         Right-hand sides solved so far (a block of k counts k).
     time_s : float
         Seconds spent factorising.
+    threads : int or None
+        MKL threads of its PARDISO calls (None: MKL's setting); factorisations made for it (the
+        buckling's shifted matrices) take the same.
     """
 
-    def __init__(self, K, *, solver: str = "auto") -> None:
+    def __init__(self, K, *, solver: str = "auto", cache=None, refinement: int | None = None,
+                 threads: int | None = None) -> None:
         from .. import linalg
 
         names = available_solvers()
@@ -68,11 +76,13 @@ class Factor:
                 f"the stiffness matrix has {int(np.sum(~(diag > 0)))} degrees of freedom without stiffness: "
                 "the supports leave the structure free to move (a mechanism)")
         t0 = time.perf_counter()
-        self._factor = linalg.factorize(K, definite=True, method=choice, what="stiffness matrix")
+        self._factor = linalg.factorize(K, definite=True, method=choice, what="stiffness matrix", cache=cache,
+                                        refinement=refinement, threads=threads)
         self.time_s = time.perf_counter() - t0
         self.name = choice
         self.n = K.shape[0]
         self.solves = 0
+        self.threads = threads
 
     @classmethod
     def adopt(cls, factorization, *, name: str) -> "Factor":
@@ -83,6 +93,7 @@ class Factor:
         self.name = name
         self.n = int(factorization.n)
         self.solves = 0
+        self.threads = None
         return self
 
     @property
@@ -90,20 +101,23 @@ class Factor:
         """Negative pivots of the factorisation (0 for a positive definite K, -1 when unknown)."""
         return int(self._factor.negative)
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        """K^-1 b for b of shape (n,) or (n, k)."""
+    def solve(self, b: np.ndarray, *, refinement: int | None = None) -> np.ndarray:
+        """K^-1 b for b of shape (n,) or (n, k) (``refinement``: PARDISO's refinement steps of this
+        solve, None: the factorisation's; see :meth:`hexfem.linalg.Factorization.solve`)."""
         b = np.asarray(b, dtype=float)
         k = 1 if b.ndim == 1 else b.shape[1]
         self.solves += k
-        return np.asarray(self._factor.solve(b), dtype=float).reshape(b.shape)
+        return np.asarray(self._factor.solve(b, refinement=refinement), dtype=float).reshape(b.shape)
 
     def free(self) -> None:
         self._factor.close()
 
 
-def factorize(K, *, solver: str = "auto") -> Factor:
-    """Factorise K once for many solves (see :class:`Factor`)."""
-    return Factor(K, solver=solver)
+def factorize(K, *, solver: str = "auto", cache=None, refinement: int | None = None,
+              threads: int | None = None) -> Factor:
+    """Factorise K once for many solves (see :class:`Factor`; ``cache``, ``refinement`` and
+    ``threads`` as for :func:`hexfem.linalg.factorize`)."""
+    return Factor(K, solver=solver, cache=cache, refinement=refinement, threads=threads)
 
 
 def surface_of(result: FemResult, structure: Structure) -> SurfaceMesh:
@@ -225,7 +239,8 @@ def solve_load_set(
         The quad mesh (e.g. :func:`surface_of` the chosen mesh of an accuracy sequence).
     solver : {'auto', 'pardiso', 'splu'}
         A direct solver (its factorisation is kept for every case and the buckling steps);
-        'auto': pardiso, or SuperLU below :data:`SPLU_MANY_SOLVES` DOFs with buckling.
+        'auto': pardiso where available (on one thread below :data:`BUCKLING_ONE_THREAD` free
+        DOFs with buckling), else SuperLU.
     buckling_modes : int
         Smallest positive buckling load factors to find per ULS combination (0: none).
     buckling_combinations : sequence of str, optional
@@ -265,8 +280,7 @@ def solve_load_set(
     fixed = support_mask(nodes, supports, scale=scale)
     check_rigid_modes(nodes, surface.elements, fixed)
     free = ~fixed.ravel()
-    if solver == "auto" and buckling_modes and int(free.sum()) < SPLU_MANY_SOLVES and "splu" in available_solvers():
-        solver = "splu"
+    threads = 1 if buckling_modes and int(free.sum()) < BUCKLING_ONE_THREAD else None
     t0 = time.perf_counter()
     # the model the last shell solve of this mesh kept (the accuracy sequence's chosen mesh), else a new one
     taken = kept.take(structure, surface, fixed, shear_factor=shear_factor, drilling=drilling, solver=solver)
@@ -279,7 +293,7 @@ def solve_load_set(
     timings["assemble"] = time.perf_counter() - t0
     Kff = op.K[free][:, free].tocsr()
     if taken is None:
-        factor = factorize(Kff, solver=solver)
+        factor = factorize(Kff, solver=solver, threads=threads)
     else:
         factor = Factor.adopt(taken[1], name=taken[1].method)
     timings["factorize"] = factor.time_s
@@ -319,30 +333,31 @@ def solve_load_set(
             A = load_set.matrix()
             names = [c.name for c in load_set.combinations]
             tb = time.perf_counter()
-            lowest = None  # the smallest load factor solved so far
-            previous = []  # the modes found (free DOFs): the next one's start candidates with buckling_chain
-            if buckling_estimates:  # the lowest estimate first: the others may be proven above it
-                wanted = sorted(wanted, key=lambda n: buckling_estimates[n][0] if n in buckling_estimates else np.inf)
-            for name in wanted:
-                u = U @ A[:, names.index(name)]
-                if buckling_estimates and lowest is not None:
-                    proven = certify_above(op, u, free, factor, lowest, k=int(buckling_modes), name=name,
-                                           K_free=Kff)
-                    if proven is not None:
-                        buckling[name] = proven
-                        continue
-                shift, v0, share = None, None, None
-                if buckling_estimates and name in buckling_estimates:
-                    shift, points, mode = buckling_estimates[name]
-                    if mode is not None:
-                        v0 = _start_vector(nodes, points, mode, free)
-                elif buckling_chain and previous:
-                    v0, share = np.column_stack(previous), float(buckling_chain)
-                buckling[name] = linear_buckling(op, u, free, factor, k=int(buckling_modes), name=name, shift=shift,
-                                                 v0=v0, start_shift=share, K_free=Kff)
-                if len(buckling[name].load_factors):
-                    lowest = min(lowest or np.inf, float(buckling[name].load_factors[0]))
-                    previous.append(buckling[name].vectors[:, 0])
+            with AnalysisCache() as shifts:  # every K + sigma K_G of this mesh: one PARDISO analysis
+                lowest = None  # the smallest load factor solved so far
+                previous = []  # the modes found (free DOFs): the next one's start candidates with buckling_chain
+                if buckling_estimates:  # the lowest estimate first: the others may be proven above it
+                    wanted = sorted(wanted, key=lambda n: buckling_estimates[n][0] if n in buckling_estimates else np.inf)
+                for name in wanted:
+                    u = U @ A[:, names.index(name)]
+                    if buckling_estimates and lowest is not None:
+                        proven = certify_above(op, u, free, factor, lowest, k=int(buckling_modes), name=name,
+                                               K_free=Kff, cache=shifts)
+                        if proven is not None:
+                            buckling[name] = proven
+                            continue
+                    shift, v0, share = None, None, None
+                    if buckling_estimates and name in buckling_estimates:
+                        shift, points, mode = buckling_estimates[name]
+                        if mode is not None:
+                            v0 = _start_vector(nodes, points, mode, free)
+                    elif buckling_chain and previous:
+                        v0, share = np.column_stack(previous), float(buckling_chain)
+                    buckling[name] = linear_buckling(op, u, free, factor, k=int(buckling_modes), name=name, shift=shift,
+                                                     v0=v0, start_shift=share, K_free=Kff, cache=shifts)
+                    if len(buckling[name].load_factors):
+                        lowest = min(lowest or np.inf, float(buckling[name].load_factors[0]))
+                        previous.append(buckling[name].vectors[:, 0])
             timings["buckling"] = time.perf_counter() - tb
         solves = factor.solves
     finally:
