@@ -209,8 +209,8 @@ def test_a_combination_proven_above_the_lowest_is_not_solved(right_order):
 @pytest.mark.skipif(not linalg.pardiso_available(), reason="pypardiso not installed")
 def test_shifted_factorisations_share_one_analysis_and_lanczos_solves_are_unrefined(monkeypatch):
     # c2 = 0.5 c1 (lambda(c2) = 2 lambda(c1) by linearity). About 0 (no estimate): the Lanczos
-    # steps solve with K's factorisation without PARDISO's refinement, the load cases with MKL's
-    # default two steps. With estimates: c1 shifted below lambda_1 ([TG] 9.2, k = 4), c2 proven
+    # steps (and the load cases, refined by the load set itself) solve with K's factorisation
+    # without PARDISO's refinement. With estimates: c1 shifted below lambda_1 ([TG] 9.2, k = 4), c2 proven
     # above it by one factorisation - K + sigma K_G and K + lambda_1 K_G share the pattern, so
     # PARDISO analyses it once (twice in all, with K's: three without the cache) and factorises
     # three times, and the shifted Lanczos steps are unrefined too
@@ -229,7 +229,7 @@ def test_shifted_factorisations_share_one_analysis_and_lanczos_solves_are_unrefi
     handles = {h for h, _, _ in calls}
     assert len(handles) == 1 and [p for _, p, _ in calls].count(11) == 1  # K's alone
     steps = [r for _, p, r in calls if p == 33]
-    assert steps[0] == 2 and sum(r == 0 for r in steps) == plain["c1"].iterations + plain["c2"].iterations
+    assert set(steps) == {0} and len(steps) > plain["c1"].iterations + plain["c2"].iterations
     lam1 = plain["c1"].load_factors[0]
     assert lam1 == pytest.approx(N_cr, rel=0.02)
     calls.clear()

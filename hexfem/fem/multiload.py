@@ -293,7 +293,7 @@ def solve_load_set(
     timings["assemble"] = time.perf_counter() - t0
     Kff = op.K[free][:, free].tocsr()
     if taken is None:
-        factor = factorize(Kff, solver=solver, threads=threads)
+        factor = factorize(Kff, solver=solver, threads=threads, refinement=0)  # refined below, as solve_spd does
     else:
         factor = Factor.adopt(taken[1], name=taken[1].method)
     timings["factorize"] = factor.time_s

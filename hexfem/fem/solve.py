@@ -171,7 +171,11 @@ def solve_spd(
         )
     dsc = np.sqrt(diag)
     try:
-        factor = linalg.factorize(K, definite=True, method=choice, what="stiffness matrix")
+        # no PARDISO refinement (MKL's default two steps, with the sparse product's residual): the
+        # refinement below corrects with ``residual``, accurate where the product is not; measured on
+        # the default pavilion's 331k DOFs: the same two steps, relative residual 8.2e-12 against
+        # 1.0e-11, the solution 4e-13 apart, 8.2 against 11.4 s CPU
+        factor = linalg.factorize(K, definite=True, method=choice, what="stiffness matrix", refinement=0)
     except SingularSystemError as exc:
         msg = f"{exc}; the supports leave the structure free to move (a mechanism)"
         spread = float(diag.max() / diag.min())
