@@ -83,8 +83,30 @@ def _fabricate(p: dict, inputs: dict):
     return _fabrication(p, inputs["planarize"].mesh)
 
 
+#: The last fabrication made in this process, with the digest of its parameters and net: the FEM
+#: stage of panel boxes builds them from the same fabricate() call the fabricate stage has just
+#: made, and takes that one (5 s CPU on the default pavilion) instead of making it again.
+_LAST_FABRICATION: list = []  # [(digest, Fabrication)]
+
+
 def _fabrication(p: dict, mesh):
-    """The fabrication of a planarized net from the scene's [fabricate] parameters."""
+    """The fabrication of a planarized net from the scene's [fabricate] parameters (the last one
+    made in this process when its parameters and net are these)."""
+    import json
+
+    from hexfem.arrays import digest
+    from hexfem.files import to_jsonable
+
+    key = digest(np.frombuffer(json.dumps(to_jsonable(p), sort_keys=True).encode(), np.uint8),
+                 mesh.vertices, mesh.face_offsets, mesh.face_indices)
+    if _LAST_FABRICATION and _LAST_FABRICATION[0][0] == key:
+        return _LAST_FABRICATION[0][1]
+    fab = _fabricate_net(p, mesh)
+    _LAST_FABRICATION[:] = [(key, fab)]
+    return fab
+
+
+def _fabricate_net(p: dict, mesh):
     from hexfem.fabrication import fabricate
 
     return fabricate(

@@ -211,6 +211,32 @@ def test_joint_check_and_model_comparison_do_not_rerun_the_analysis():
         assert {name for name in base if base[name] != changed[name]} == {stage}
 
 
+def test_the_fem_stage_takes_the_fabrication_just_made(monkeypatch):
+    # the FEM stage's panel boxes come from the same fabricate() call as the fabricate stage: made
+    # once in a process for one set of [fabricate] parameters and one net, again for others
+    import hexfem.fabrication as fabrication
+    from pipeline import stages as S
+
+    calls = []
+    real = fabrication.fabricate
+    monkeypatch.setattr(fabrication, "fabricate", lambda *a, **k: calls.append(k) or real(*a, **k))
+    monkeypatch.setattr(S, "_LAST_FABRICATION", [])
+    scene = scene_from_dict({"name": "a", "grid": {"n": 6, "side": 3.0}})
+    by = {s.name: s for s in pipeline_stages()}
+    out = {}
+    for name in ("grid", "formfind", "planarize", "fabricate"):
+        out[name] = by[name].run(by[name].params(scene), {d: out[d] for d in by[name].deps})
+    mesh = out["planarize"].mesh
+    boxes = S.fem_boxes(by["fem"].params(scene), mesh)
+    assert len(calls) == 1
+    lower = S.fem_boxes(by["fem"].params(scene.replace("fabricate.wall_height", 0.05)), mesh)
+    assert len(calls) == 2 and calls[1]["wall_height"] == 0.05
+    assert lower.structure.mass_kg < boxes.structure.mass_kg  # lower walls
+    moved = mesh.with_vertices(mesh.vertices + [0.0, 0.0, 0.01])
+    S.fem_boxes(by["fem"].params(scene), moved)
+    assert len(calls) == 3
+
+
 def test_run_stages_in_memory():
     scene = scene_from_dict({"name": "a", "grid": {"n": 9}})
     run = run_stages(pipeline_stages(), scene, cache_dir=None, progress=lambda s: None)

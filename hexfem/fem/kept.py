@@ -11,10 +11,11 @@ nothing is kept; at its end a model not taken is freed.
 
 from __future__ import annotations
 
-import hashlib
 from contextlib import contextmanager
 
 import numpy as np
+
+from ..arrays import digest
 
 __all__ = ["keep_last_model", "offer", "take", "surface_key"]
 
@@ -23,12 +24,8 @@ _SLOT: list | None = None  # within keep_last_model(): [] or [(key, op, fixed, f
 
 def surface_key(surface) -> bytes:
     """A digest of a quad mesh's nodes, elements and parts (equal digests: the same mesh)."""
-    h = hashlib.blake2b(digest_size=20)
-    for a, kind in ((surface.nodes, np.float64), (surface.elements, np.int64), (surface.part, np.int64)):
-        a = np.ascontiguousarray(a, dtype=kind)
-        h.update(str((a.dtype.str, a.shape)).encode())
-        h.update(a.tobytes())
-    return h.digest()
+    return digest(np.asarray(surface.nodes, np.float64), np.asarray(surface.elements, np.int64),
+                  np.asarray(surface.part, np.int64))
 
 
 def _key(structure, surface, shear_factor, drilling) -> tuple:

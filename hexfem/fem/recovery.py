@@ -111,14 +111,9 @@ _CACHE_SIZE = 2
 
 def _operator(conn, part, frames, nodes, gauss_xyz) -> _Recovery:
     """The recovery of this mesh (formed, or kept from the last calls on the same arrays' values)."""
-    import hashlib
+    from ..arrays import digest
 
-    h = hashlib.blake2b(digest_size=16)
-    for arr in (conn, part, frames, nodes, gauss_xyz):
-        a = np.ascontiguousarray(arr)
-        h.update(str((a.dtype.str, a.shape)).encode())
-        h.update(a.data)
-    key = h.digest()
+    key = digest(conn, part, frames, nodes, gauss_xyz, size=16)
     for k, rec in _CACHE:
         if k == key:
             return rec
