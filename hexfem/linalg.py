@@ -85,10 +85,39 @@ _LOCK = threading.RLock()  # held for every call into PARDISO (re-entrant: __del
 _LIBRARY: list = []  # [pypardiso solver whose loaded library every handle shares] or [None]
 
 
+#: Where a pip-installed mkl puts its runtime, relative to ``sys.prefix`` (Linux, macOS, Windows).
+_MKL_RT = ("lib/libmkl_rt.so*", "lib/libmkl_rt*.dylib", "Library/bin/mkl_rt*.dll")
+
+
+def _point_pypardiso_at_mkl() -> None:
+    """Name MKL's runtime in this environment to pypardiso (``PYPARDISO_MKL_RT``) when it is
+    where a pip-installed mkl puts it and loads, unless the variable is set.
+
+    Without it each pypardiso solver made (one at pypardiso's import, one here) searches every
+    folder under ``sys.prefix``'s lib for it: 0.5 s idle, 1.8 s CPU at load 5, in every process.
+    """
+    import ctypes
+    import glob
+    import os
+    import sys
+
+    if os.environ.get("PYPARDISO_MKL_RT"):
+        return
+    for pattern in _MKL_RT:
+        for path in sorted(glob.glob(os.path.join(sys.prefix, pattern)), key=len):
+            try:
+                ctypes.CDLL(path)
+            except OSError:
+                continue
+            os.environ["PYPARDISO_MKL_RT"] = path
+            return
+
+
 def _library():
     """The loaded pypardiso/MKL library (a template solver), or None when unavailable."""
     with _LOCK:
         if not _LIBRARY:
+            _point_pypardiso_at_mkl()
             try:
                 import pypardiso
 

@@ -183,6 +183,34 @@ def test_solid_solve_of_a_singular_stiffness_is_an_input_error():
 
 
 @needs_pardiso
+def test_mkl_is_found_without_searching_the_environment():
+    # a fresh process: pypardiso is told where MKL's runtime is (a pip-installed mkl's lib folder),
+    # so neither of its solvers (at its import, and hexfem's) walks sys.prefix with a recursive glob
+    code = (
+        "import glob\n"
+        "real = glob.glob\n"
+        "def spy(*a, **k):\n"
+        "    assert not k.get('recursive'), 'a recursive search for mkl_rt'\n"
+        "    return real(*a, **k)\n"
+        "glob.glob = spy\n"
+        "from hexfem import linalg\n"
+        "import os\n"
+        "assert linalg.pardiso_available()\n"
+        "print(os.environ['PYPARDISO_MKL_RT'])\n"
+    )
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "PYPARDISO_MKL_RT"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    path = proc.stdout.strip()
+    assert os.path.isfile(path) and "mkl_rt" in os.path.basename(path)
+    assert os.path.realpath(path).startswith(os.path.realpath(sys.prefix))
+
+
+@needs_pardiso
 def test_one_thread_per_call_solves_the_same_and_restores_mkl(monkeypatch):
     # a 2-D Laplacian (5-point, n^2 unknowns): one thread must solve it as the default does, and
     # the calling thread's MKL setting is back to its own after every call; MKL itself reports
