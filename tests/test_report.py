@@ -151,6 +151,38 @@ def test_pdf_keeps_headings_with_their_content(doc):
     assert "Design" in firsts and "Appendix: verification" in firsts
 
 
+def test_pdf_images_are_the_figures_stored_binary(doc):
+    # every image of the PDF is Flate-compressed binary (no ASCII85 text layer: a fifth smaller)
+    # and decodes to the pixels of one of the report's figures
+    import pypdf
+    from PIL import Image
+
+    out, _ = doc
+    figures = [np.asarray(Image.open(p).convert("RGB")) for p in sorted(out.glob("fig_*.png"))]
+    reader = pypdf.PdfReader(out / "report.pdf")
+    n = 0
+    for page in reader.pages:
+        for ref in (page["/Resources"].get("/XObject") or {}).values():
+            obj = ref.get_object()
+            if obj.get("/Subtype") == "/Image":
+                assert "/ASCII85Decode" not in str(obj.get("/Filter"))
+        for im in page.images:
+            pixels = np.asarray(im.image.convert("RGB"))
+            assert any(f.shape == pixels.shape and np.array_equal(f, pixels) for f in figures)
+            n += 1
+    assert n >= 3  # the summary's pictures at least
+
+
+def test_pdf_writer_leaves_reportlab_as_it_found_it(tmp_path):
+    from reportlab import rl_config
+
+    from hexfem.report.document import ReportContent, write_report
+
+    before = rl_config.useA85
+    write_report(ReportContent(title="t", subtitle="s"), tmp_path)
+    assert (tmp_path / "report.pdf").stat().st_size > 0 and rl_config.useA85 == before
+
+
 _NUMBER = re.compile(r"[-+−]?\d[\d,]*(?:\.\d+)?(?:[eE][-+]?\d+)?")
 _UNIT = re.compile(r"\[[^\]]+\]")
 
