@@ -275,11 +275,38 @@ def _unchanged_shop_files(run: Run, shop: Path) -> dict | None:
 SHOP_FILES_AFTER = "fem"
 
 
-def start_report_steps(stage: str, run: Run, out: Path) -> None:
+def start_report_steps(stage: str, run: Run, out: Path, scene: Scene) -> None:
     """Start the report steps whose inputs are done when ``stage`` is (``run_stages(after=...)``):
-    the shop files, in a forked child while the later stages and the figures are made."""
+    the shop files and the 3-D outputs, each in a forked child while the later stages and the
+    figures are made."""
     if stage == SHOP_FILES_AFTER and "fabricate" in run.outputs and "shop files" not in run.started:
         run.started["shop files"] = start_shop_files(run, out / "fabrication")
+    if stage == OUTPUTS_3D_AFTER and "3-D outputs" not in run.started:
+        run.started["3-D outputs"] = start_outputs_3d(scene, run, out)
+
+
+#: The stage after which the 3-D outputs (results.vtu of the analysis, viewer.html of the
+#: fabrication and the analysis) have every input: :func:`start_report_steps` starts them then.
+OUTPUTS_3D_AFTER = "fem"
+VTU = "results.vtu"
+
+
+def start_outputs_3d(scene: Scene, run: Run, out: Path):
+    """:func:`write_outputs_3d` in a forked child (:mod:`pipeline.background`), beside the later
+    stages and the figures (2.4 s CPU on the default pavilion: zlib, base64); ``.result()`` is its dict."""
+    from .background import start
+
+    return start(write_outputs_3d, scene, run, out)
+
+
+def write_outputs_3d(scene: Scene, run: Run, out: Path) -> dict:
+    """``results.vtu`` (every field of the analysis, for ParaView) and ``viewer.html`` in ``out``:
+    {'vtu': path or None, 'viewer': :func:`write_run_viewer`'s dict or None}."""
+    vtu = None
+    if run.outputs.get("fem") is not None:
+        vtu = out / VTU
+        run.outputs["fem"].result.write_vtu(vtu)
+    return {"vtu": vtu, "viewer": write_run_viewer(scene, run, out)}
 
 
 def _write_shop_files(run: Run, shop: Path) -> dict:
@@ -529,8 +556,7 @@ def _fem_section(run: Run, out: Path, view_size) -> Section:
         ("solver", str(s["solver"].get("name", s["solver"]))),
         ("time (mesh / assemble / solve)", " / ".join(f"{t.get(k, 0.0):.2f}" for k in ("mesh", "assemble", "solve")) + " s"),
     ]
-    vtu = "results.vtu"
-    res.write_vtu(out / vtu)
+    vtu = VTU  # written beside the report (write_outputs_3d)
     extra = (" Every combination's displacement and utilisation ('displacement:NAME', 'utilisation:NAME') and the "
              "governing buckling modes ('buckling_mode_K:NAME') are fields of it." if "combinations" in s else "")
     boxes_text = (" " + boxes["modelled"] + " " + boxes["not_modelled"]) if boxes is not None else ""
@@ -1172,11 +1198,12 @@ def build_report(scene: Scene, run: Run, out: Path, *, pipeline_time: float) -> 
     shop = run.started.pop("shop files", None)
     if shop is None and "fabricate" in run.outputs:
         shop = start_shop_files(run, out / "fabrication")
+    views = run.started.pop("3-D outputs", None) or start_outputs_3d(scene, run, out)
     checks = run_checks(run)
     design = [_scene_section(scene, run, out, view_size)] + _build(SECTION_BUILDERS, run, out, view_size)
     design, key_figures = _take_key_figures(design)
     appendix = _build(APPENDIX_BUILDERS, run, out, view_size)
-    viewer = write_run_viewer(scene, run, out)
+    viewer = views.result()["viewer"]
     if shop is not None:
         design = _with_shop_files(design, shop.result())
     timings = report_timings(run, pipeline_time=pipeline_time, report_time=time.perf_counter() - t0)

@@ -109,6 +109,14 @@ def test_small_scene_end_to_end(small_run):
         assert stats["foreground_fraction"] > 0.02 and stats["colours"] > 5, src
     # the interactive 3-D view beside the report, linked and embedded; the Rhino assembly
     assert (out / "viewer.html").stat().st_size > 1e6
+    # the analysis's fields for ParaView (written beside the later stages, in a forked child): the
+    # vertical reactions carry the analysed mass's weight (the scene's self-weight, g = 9.81 m/s^2)
+    import meshio
+
+    vtu = meshio.read(out / "results.vtu")
+    mass = json.loads((out / "summary.json").read_text())["metrics"]["analysed_mass_kg"]
+    assert float(vtu.point_data["reaction"][:, 2].sum()) == pytest.approx(mass * 9.81, rel=1e-9)
+    assert {"displacement", "utilisation"} <= set(vtu.point_data)
     assert '<a href="viewer.html">' in html and '<iframe src="viewer.html"' in html
     import rhino3dm
 

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
 
     def after(name, run):
         seen[:] = [run]
-        start_report_steps(name, run, out)
+        start_report_steps(name, run, out, scene)
 
     try:
         result = run_stages(pipeline_stages(), scene,
