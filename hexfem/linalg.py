@@ -85,10 +85,39 @@ _LOCK = threading.RLock()  # held for every call into PARDISO (re-entrant: __del
 _LIBRARY: list = []  # [pypardiso solver whose loaded library every handle shares] or [None]
 
 
+#: Where a pip-installed mkl puts its runtime, relative to ``sys.prefix`` (Linux, macOS, Windows).
+_MKL_RT = ("lib/libmkl_rt.so*", "lib/libmkl_rt*.dylib", "Library/bin/mkl_rt*.dll")
+
+
+def _point_pypardiso_at_mkl() -> None:
+    """Name MKL's runtime in this environment to pypardiso (``PYPARDISO_MKL_RT``) when it is
+    where a pip-installed mkl puts it and loads, unless the variable is set.
+
+    Without it each pypardiso solver made (one at pypardiso's import, one here) searches every
+    folder under ``sys.prefix``'s lib for it: 0.5 s idle, 1.8 s CPU at load 5, in every process.
+    """
+    import ctypes
+    import glob
+    import os
+    import sys
+
+    if os.environ.get("PYPARDISO_MKL_RT"):
+        return
+    for pattern in _MKL_RT:
+        for path in sorted(glob.glob(os.path.join(sys.prefix, pattern)), key=len):
+            try:
+                ctypes.CDLL(path)
+            except OSError:
+                continue
+            os.environ["PYPARDISO_MKL_RT"] = path
+            return
+
+
 def _library():
     """The loaded pypardiso/MKL library (a template solver), or None when unavailable."""
     with _LOCK:
         if not _LIBRARY:
+            _point_pypardiso_at_mkl()
             try:
                 import pypardiso
 
@@ -301,8 +330,12 @@ class Factorization:
     def closed(self) -> bool:
         return self._lu is None and self._handle is None
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        """x with A x = b for b of shape (n,) or a block (n, k); the same shape as b."""
+    def solve(self, b: np.ndarray, *, refinement: int | None = None) -> np.ndarray:
+        """x with A x = b for b of shape (n,) or a block (n, k); the same shape as b.
+
+        ``refinement``: PARDISO's iterative refinement steps for this solve (None: the
+        factorisation's setting, see :func:`factorize`); SuperLU ignores it.
+        """
         b = np.asarray(b, dtype=np.float64)
         if b.shape[:1] != (self.n,) or b.ndim > 2:
             raise ValueError(f"right-hand side of shape {b.shape} for a matrix of size {self.n}")
@@ -310,8 +343,10 @@ class Factorization:
             return self._lu.solve(b)
         if self._handle is None:
             raise RuntimeError(f"this factorisation of the {self.what} is closed (or superseded through its cache)")
+        if refinement is None:
+            refinement = self._refinement
         iparm = self._handle.solver.iparm
-        iparm[7] = self._handle.refinement if self._refinement is None else self._refinement
+        iparm[7] = self._handle.refinement if refinement is None else refinement
         x = self._handle.call(33, self._upper, np.asfortranarray(b), self._threads)
         return np.asarray(x, dtype=np.float64).reshape(b.shape)
 
