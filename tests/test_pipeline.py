@@ -128,7 +128,8 @@ def test_small_scene_end_to_end(small_run):
     # the panels carry the envelope of the ULS design utilisation, singular points included;
     # with the panel boxes the whole field's peak may lie in a wall, so the panels' largest is
     # at most the analysis's singular peak (the check itself takes the value outside the discs)
-    assert 0 < max(panel_util) <= fem["peak_utilisation_singular"] * (1 + 1e-12)
+    # (the 3dm user strings carry 9 significant digits: rounding moves them by up to 5e-9 relative)
+    assert 0 < max(panel_util) <= fem["peak_utilisation_singular"] * (1 + 5e-9)
     assert fem["max_utilisation"] <= fem["peak_utilisation_singular"]
     # the walls are analysed too (panel boxes): each carries its own utilisation, and the
     # largest over the panels and the walls is the whole field's peak
@@ -246,9 +247,24 @@ def test_the_fem_stage_takes_the_fabrication_just_made(monkeypatch):
 
 
 def test_run_stages_in_memory():
-    scene = scene_from_dict({"name": "a", "grid": {"n": 9}})
+    # the rigid joint model: the default (screwed) refuses this net's joints (next test)
+    scene = scene_from_dict({"name": "a", "grid": {"n": 9}, "analysis": {"joints": "rigid"}})
     run = run_stages(pipeline_stages(), scene, cache_dir=None, progress=lambda s: None)
     assert run.outputs["grid"].mesh.n_faces == 10
+
+
+def test_screwed_joints_refuse_a_net_they_cannot_model(tmp_path):
+    # n = 9 on the default 6 m side: the default scene's joints leave some vertex with fewer than
+    # three fitted screws not on one line, or edges too short for walls stopping a ply short of
+    # both axes; either way the screwed model (the default) refuses it with one message naming
+    # the vertex or edge and the way out, exit 2 and no report
+    (tmp_path / "a.toml").write_text('name = "a"\n[grid]\nn = 9\n')
+    proc = subprocess.run([sys.executable, "-m", "pipeline", "run", str(tmp_path / "a.toml"), "-o",
+                           str(tmp_path / "out")], capture_output=True, text=True)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    assert "joints = 'rigid'" in proc.stderr and ("vertex" in proc.stderr or "edge" in proc.stderr)
+    assert not (tmp_path / "out" / "report.html").exists()
 
 
 @pytest.mark.parametrize(

@@ -49,7 +49,10 @@ TINY = {
     "grid": {"n": 6, "side": 3.0},
     # coarse nets fold sharply: a loose e_dev limit lets the tiny variants pass their checks
     "fabricate": {"edev_limit": 0.5},
-    "analysis": {"mesh_size": 0.3},
+    # the rigid joint model: the tiny nets' edges (34 mm at n = 9) are too short for the screwed
+    # model's walls, which stop a ply short of each node axis (refused, tests/test_pipeline.py);
+    # the sweep's machinery is what these tests check
+    "analysis": {"mesh_size": 0.3, "joints": "rigid"},
     "report": {"pdf": False, "image_size": [300, 200]},
 }
 SAFE_ID = re.compile(r"^[A-Za-z0-9.+=_-]+$")
