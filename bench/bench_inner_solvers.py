@@ -47,6 +47,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
 import scipy.sparse as sp  # noqa: E402
+from bench_formfind import force_density_system  # noqa: E402
 from common import write_results  # noqa: E402
 
 from hexfem import GeometryWarning, hexagon_net  # noqa: E402
@@ -229,13 +230,7 @@ def main(argv=None) -> int:
     cholmod, reason = cholmod_module()
     load_start = list(os.getloadavg())
     systems, res = capture_formfind()
-    s = res.springs
-    free = np.ones(s.n_vertices, bool)
-    free[res.supports] = False
-    stretch = s.kind == 0
-    c = s.incidence[np.flatnonzero(stretch)]
-    lap = (c.T @ sp.diags(s.stiffness[stretch]) @ c).tocsr()[free][:, free]
-    rhs = -9.81 * res.masses[free]
+    lap, rhs = force_density_system(res)
     linalg.linear_solve(lap, rhs)  # loads MKL
     form = run("formfinding", systems, 1, lambda: linalg.linear_solve(lap, rhs), args.repeat, cholmod, reason)
     form["reference"] = "one force-density solve of the n = 90 net (hexfem.linalg.linear_solve)"
