@@ -230,7 +230,8 @@ def test_the_fem_stage_takes_the_fabrication_just_made(monkeypatch):
     real = fabrication.fabricate
     monkeypatch.setattr(fabrication, "fabricate", lambda *a, **k: calls.append(k) or real(*a, **k))
     monkeypatch.setattr(S, "_LAST_FABRICATION", [])
-    scene = scene_from_dict({"name": "a", "grid": {"n": 6, "side": 3.0}})
+    # rigid joints: the screwed default refuses this small net's joints (a joint on two screws)
+    scene = scene_from_dict({"name": "a", "grid": {"n": 6, "side": 3.0}, "analysis": {"joints": "rigid"}})
     by = {s.name: s for s in pipeline_stages()}
     out = {}
     for name in ("grid", "formfind", "planarize", "fabricate"):

@@ -58,6 +58,30 @@ TINY = {
 SAFE_ID = re.compile(r"^[A-Za-z0-9.+=_-]+$")
 
 
+def _close(got, want, rel=1e-7) -> bool:
+    """``got == want`` with every float compared to ``rel`` of the largest number in ``want`` (nested
+    dicts and lists: a reaction component at round-off beside 500 N ones is compared at 500 N's scale)."""
+    def numbers(x):
+        if isinstance(x, dict):
+            return [n for v in x.values() for n in numbers(v)]
+        if isinstance(x, (list, tuple)):
+            return [n for v in x for n in numbers(v)]
+        return [abs(x)] if isinstance(x, float) else []
+
+    scale = max(numbers(want), default=0.0)
+
+    def same(g, w):
+        if isinstance(w, dict):
+            return isinstance(g, dict) and g.keys() == w.keys() and all(same(g[k], w[k]) for k in w)
+        if isinstance(w, (list, tuple)):
+            return isinstance(g, (list, tuple)) and len(g) == len(w) and all(same(a, b) for a, b in zip(g, w))
+        if isinstance(w, float):
+            return g == pytest.approx(w, rel=rel, abs=rel * scale)
+        return g == w
+
+    return same(got, want)
+
+
 def tiny(**sections):
     data = json.loads(json.dumps(TINY))
     for k, v in sections.items():
@@ -264,8 +288,9 @@ def test_sweep_gives_the_numbers_of_single_runs(four):
         alone = run_stages(stages, v.scene, cache_dir=None, progress=lambda s: None)
         expected = run_metrics(v.scene, alone)
         for k, value in expected.items():
-            assert rec["metrics"][k] == (value if not isinstance(value, float)
-                                         else pytest.approx(value, rel=1e-7)), (v.id, k)
+            # numbers to 1e-7 relative at any depth (the reactions are nested lists): a worker
+            # process may run the sparse solver on another thread count, which moves round-off
+            assert _close(rec["metrics"][k], value), (v.id, k, rec["metrics"][k], value)
         assert rec["stage_keys"] == stage_keys(stages, v.scene) == alone.keys
         for name, key in alone.keys.items():
             with (out / "cache" / f"{name}-{key}.pkl").open("rb") as fh:
