@@ -41,3 +41,29 @@ def tangent_net(n: int = 9, *, side: float = 6.0, radius: float = 5.0) -> tuple[
         N, d = normals[fs], offsets[fs]
         out[i] = x0[i] + N.T @ np.linalg.solve(N @ N.T, d - N @ x0[i])
     return mesh.with_vertices(out), normals
+
+
+def two_squares(a: float) -> PolyMesh:
+    """Two square panels of side ``a`` in a row along x, in the z = 0 plane (vertices 0-2 at y = 0)."""
+    v = np.array([[0, 0, 0], [a, 0, 0], [2 * a, 0, 0], [0, a, 0], [a, a, 0], [2 * a, a, 0]], float)
+    return PolyMesh.from_faces(v, [[0, 1, 4, 3], [1, 2, 5, 4]])
+
+
+def analyze_two_boxes(tmp_path, *extra: str, side: float, joint_kg: float) -> tuple[int, dict]:
+    """``hexfem analyze --walls 0.1`` of two square panels of ``side`` in a row (clamped along x = 0,
+    every joint ``joint_kg``): the exit code and results.json (``{}`` when none was written)."""
+    import json
+    import warnings
+
+    from hexfem.net.io import write_obj
+    from pipeline.cli import main
+
+    path = tmp_path / "pair.obj"
+    write_obj(path, two_squares(side))
+    out = tmp_path / "res"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rc = main(["analyze", str(path), "-o", str(out), "--walls", "0.1", "--supports", "x=0:clamped",
+                   "--mesh-size", "0.05", "--joint-mass", str(joint_kg), *extra, "-q"])
+    results = out / "results.json"
+    return rc, (json.loads(results.read_text()) if results.is_file() else {})

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from nets import analyze_two_boxes, two_squares
 
 from hexfem.errors import InputError
 from hexfem.fabrication import fabricate
@@ -27,7 +28,6 @@ from hexfem.fem.jointcheck import check_joints
 from hexfem.fem.joints import box_cuts
 from hexfem.fem.problem import Loads, parse_support
 from hexfem.fem.shell import solve_shell
-from hexfem.net.polymesh import PolyMesh
 
 A = 0.6  # panel side [m]
 JOINT_KG = 0.5
@@ -35,8 +35,7 @@ JOINT_KG = 0.5
 
 @pytest.fixture(scope="module")
 def cantilever():
-    v = np.array([[0, 0, 0], [A, 0, 0], [2 * A, 0, 0], [0, A, 0], [A, A, 0], [2 * A, A, 0]], float)
-    net = PolyMesh.from_faces(v, [[0, 1, 4, 3], [1, 2, 5, 4]])
+    net = two_squares(A)
     with pytest.warns(Warning):  # pilot holes that do not fit the small joints
         fab = fabricate(net)
     boxes = panel_boxes(fab, joint_mass=JOINT_KG, joints="rigid")  # the screwed model: tests/test_screwed_boxes.py
@@ -226,22 +225,9 @@ def test_joint_check_of_the_cantilever(cantilever):
 
 
 def test_cli_analyze_walls_checks_the_joints(tmp_path):
-    import json
-    import warnings
-
-    from hexfem.net.io import write_obj
-    from pipeline.cli import main
-
-    v = np.array([[0, 0, 0], [A, 0, 0], [2 * A, 0, 0], [0, A, 0], [A, A, 0], [2 * A, A, 0]], float)
-    path = tmp_path / "pair.obj"
-    write_obj(path, PolyMesh.from_faces(v, [[0, 1, 4, 3], [1, 2, 5, 4]]))
-    out = tmp_path / "res"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rc = main(["analyze", str(path), "-o", str(out), "--walls", "0.1", "--supports", "x=0:clamped",
-                   "--mesh-size", "0.05", "--joint-mass", str(JOINT_KG), "--joints", "rigid", "-q"])
+    rc, res = analyze_two_boxes(tmp_path, "--joints", "rigid", side=A, joint_kg=JOINT_KG)
     assert rc == 0
-    joints = json.loads((out / "results.json").read_text())["joints"]
+    joints = res["joints"]
     assert joints["joints_model"] == "rigid"
     g = joints["governing"]
     assert g["vertex"] in (1, 4) and 0 < g["utilisation"]

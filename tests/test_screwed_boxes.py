@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from nets import analyze_two_boxes, two_squares
 
 from hexfem.fabrication import fabricate
 from hexfem.fem.boxes import panel_boxes
@@ -22,7 +23,6 @@ from hexfem.fem.jointcheck import check_joints
 from hexfem.fem.joints import box_cuts
 from hexfem.fem.problem import Loads, parse_support
 from hexfem.fem.shell import solve_shell
-from hexfem.net.polymesh import PolyMesh
 
 A = 0.6
 JOINT_KG = 0.5
@@ -30,8 +30,7 @@ JOINT_KG = 0.5
 
 @pytest.fixture(scope="module")
 def screwed():
-    v = np.array([[0, 0, 0], [A, 0, 0], [2 * A, 0, 0], [0, A, 0], [A, A, 0], [2 * A, A, 0]], float)
-    net = PolyMesh.from_faces(v, [[0, 1, 4, 3], [1, 2, 5, 4]])
+    net = two_squares(A)
     with pytest.warns(Warning):  # pilot holes that do not fit the small joints
         fab = fabricate(net)
     boxes = panel_boxes(fab, joint_mass=JOINT_KG, joints="screwed")
@@ -171,22 +170,10 @@ def test_the_walls_free_top_corners_are_singular_points(screwed):
 
 
 def test_cli_analyze_walls_screwed_by_default(tmp_path):
-    import json
-    import warnings
-
-    from hexfem.net.io import write_obj
     from pipeline.cli import main
 
-    v = np.array([[0, 0, 0], [A, 0, 0], [2 * A, 0, 0], [0, A, 0], [A, A, 0], [2 * A, A, 0]], float)
-    path = tmp_path / "pair.obj"
-    write_obj(path, PolyMesh.from_faces(v, [[0, 1, 4, 3], [1, 2, 5, 4]]))
-    out = tmp_path / "res"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rc = main(["analyze", str(path), "-o", str(out), "--walls", "0.1", "--supports", "x=0:clamped",
-                   "--mesh-size", "0.05", "--joint-mass", str(JOINT_KG), "-q"])
+    rc, res = analyze_two_boxes(tmp_path, side=A, joint_kg=JOINT_KG)
     assert rc == 0
-    res = json.loads((out / "results.json").read_text())
     joints = res["joints"]
     assert joints["joints_model"] == "screwed"
     g = joints["governing"]
@@ -196,4 +183,4 @@ def test_cli_analyze_walls_screwed_by_default(tmp_path):
     (box,) = rec["boxes"]
     np.testing.assert_allclose(box["force_n"], -JOINT_KG * np.asarray(Loads().gravity), atol=1e-9)
     # bad input: one clear line, exit 2
-    assert main(["analyze", str(path), "-o", str(tmp_path / "r2"), "--joints", "rigid", "-q"]) == 2
+    assert main(["analyze", str(tmp_path / "pair.obj"), "-o", str(tmp_path / "r2"), "--joints", "rigid", "-q"]) == 2
